@@ -1,0 +1,42 @@
+"""Options and helpers shared by commands, following zstd/xz conventions."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+force_option = click.option("-f", "--force", is_flag=True, help="Overwrite existing outputs.")
+quiet_option = click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
+verbose_option = click.option("-v", "--verbose", count=True, help="More detail on stderr.")
+json_option = click.option("--json", "as_json", is_flag=True, help="Machine-readable JSON on stdout.")
+
+
+def emit_json(obj) -> None:
+    click.echo(json.dumps(obj, indent=2, sort_keys=True))
+
+
+class Progress:
+    """A progress bar on stderr when it is a terminal and not quiet; silent otherwise."""
+
+    def __init__(self, total: int, label: str, quiet: bool = False):
+        self.enabled = (not quiet) and sys.stderr.isatty()
+        self._bar = click.progressbar(length=total, label=label, file=sys.stderr) if self.enabled else None
+        if self._bar is not None:
+            self._bar.__enter__()
+
+    def update(self, n: int) -> None:
+        if self._bar is not None:
+            self._bar.update(n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(None, None, None)
+            self._bar = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

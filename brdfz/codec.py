@@ -1,0 +1,135 @@
+"""Encode inputs into archive entries and decode entries into tables: the library under the CLI."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .brdf import MerlTable, Observations
+from .errors import BrdfzError, ModelError
+from .runtime.model import NPRuntime, observation_arrays
+from .runtime.refine import RefineSettings, refine_latent
+
+
+@dataclass
+class EncodeSettings:
+    mode: str = "latent"  # "latent" | "mainnet"
+    refine: bool = True
+    refine_iterations: int = RefineSettings.iterations
+    refine_points: int = RefineSettings.points
+    fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
+    seed: int = 0
+    mainnet_dtype: str = "float16"
+    finetune_steps: int = 300
+
+    def to_dict(self) -> dict:
+        d = {"mode": self.mode, "refine": self.refine, "seed": self.seed}
+        if self.refine:
+            d.update(refine_iterations=self.refine_iterations, refine_points=self.refine_points)
+        if self.fraction < 1:
+            d["fraction"] = self.fraction
+        if self.mode == "mainnet":
+            d.update(mainnet_dtype=self.mainnet_dtype, finetune_steps=self.finetune_steps)
+        return d
+
+
+@dataclass
+class EncodeResult:
+    entry: object
+    seconds: dict = field(default_factory=dict)
+    n_observations: int = 0
+
+
+def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeSettings,
+                        source_file: str = "", name: str | None = None) -> EncodeResult:
+    from .archive import LatentEntry
+
+    if not 0 < settings.fraction <= 1:
+        raise BrdfzError(f"fraction must be in (0, 1], got {settings.fraction}")
+    if settings.fraction < 1:
+        obs = obs.random_fraction(settings.fraction, seed=settings.seed)
+    x, y = observation_arrays(obs)
+    if x.shape[0] == 0:
+        raise BrdfzError("no valid observations to encode", source_file or None)
+    t0 = time.perf_counter()
+    mu, logvar = runtime.encode_points(x, y)
+    seconds = {"encoder": time.perf_counter() - t0}
+    z = mu
+    meta_errors = {}
+    if settings.refine:
+        t1 = time.perf_counter()
+        z, hist = refine_latent(runtime.decode_mapped, x, y, mu, logvar,
+                                RefineSettings(settings.refine_iterations, settings.refine_points,
+                                               seed=settings.seed))
+        seconds["refine"] = time.perf_counter() - t1
+        meta_errors["refine_energy_ratio"] = float(hist[-1] / hist[0])
+    metadata = {
+        "source_file": os.path.basename(source_file) if source_file else "",
+        "source_format": obs.source_format or "observations",
+        "encoder": settings.to_dict(),
+        "errors": meta_errors,
+        "extra": {"observations": int(x.shape[0])},
+    }
+    entry_name = name or obs.name or "brdf"
+    if settings.mode == "latent":
+        entry = LatentEntry(entry_name, np.asarray(z, np.float32), runtime.sha256, runtime.name, metadata)
+    elif settings.mode == "mainnet":
+        from .runtime.mainnet import mainnet_from_latent
+
+        t2 = time.perf_counter()
+        layers, info = mainnet_from_latent(runtime, z, x, y, settings)
+        seconds["mainnet"] = time.perf_counter() - t2
+        metadata["errors"].update(info)
+        from .archive import MainnetEntry
+
+        entry = MainnetEntry(entry_name, layers, settings.mainnet_dtype, metadata)
+    else:
+        raise BrdfzError(f"unknown mode {settings.mode!r} (latent or mainnet)")
+    seconds["total"] = time.perf_counter() - t0
+    return EncodeResult(entry, seconds, int(x.shape[0]))
+
+
+def decode_entry(entry, archive=None, runtime: NPRuntime | None = None, progress=None) -> MerlTable:
+    """A latent or mainnet entry -> the dense MERL table (missing = below the horizon)."""
+    from .archive import LatentEntry, MainnetEntry
+
+    if isinstance(entry, MainnetEntry):
+        from .runtime.mainnet import decode_mainnet_table
+
+        return decode_mainnet_table(entry.layers, name=entry.name)
+    if isinstance(entry, LatentEntry):
+        runtime = runtime or runtime_for(entry, archive)
+        if bytes(runtime.sha256) != bytes(entry.model_hash):
+            raise ModelError(
+                f"entry {entry.name!r} needs model {entry.model_name} ({bytes(entry.model_hash).hex()[:16]}), "
+                f"but {runtime.name} ({runtime.sha256.hex()[:16]}) is loaded")
+        return runtime.decode_table(entry.z, name=entry.name, progress=progress)
+    raise BrdfzError(f"entry {getattr(entry, 'name', '?')!r} is not a decodable BRDF entry")
+
+
+_RUNTIMES: dict = {}
+
+
+def runtime_for(entry, archive=None) -> NPRuntime:
+    """The runtime whose decoder hash matches a latent entry: embedded in the archive, or shipped."""
+    key = bytes(entry.model_hash)
+    if key in _RUNTIMES:
+        return _RUNTIMES[key]
+    if archive is not None:
+        for m in archive.models():
+            if bytes(m.sha256) == key:
+                from .runtime.embedded import EmbeddedDecoder
+
+                _RUNTIMES[key] = EmbeddedDecoder(m)
+                return _RUNTIMES[key]
+    rt = NPRuntime()
+    if bytes(rt.sha256) != key:
+        raise ModelError(
+            f"entry {entry.name!r} was encoded with model {entry.model_name} "
+            f"({key.hex()[:16]}); the shipped model is {rt.name} ({rt.sha256.hex()[:16]}) and the "
+            f"archive embeds no matching decoder")
+    _RUNTIMES[key] = rt
+    return rt

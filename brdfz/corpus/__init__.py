@@ -1,0 +1,1 @@
+"""Corpora of MERL tables: the reference materials (from the released NP model), analytic materials."""

@@ -1,0 +1,37 @@
+"""Formats in: MERL ``.binary`` and RGL ``.bsdf`` readers (and the MERL writer)."""
+
+from __future__ import annotations
+
+import os
+
+from ..brdf import MerlTable, Observations
+from ..errors import FormatError, UnsupportedError
+
+
+def sniff_format(path: str, head: bytes) -> str:
+    """'merl' or 'rgl' from the first bytes (and the extension as a tie-breaker)."""
+    if head.startswith(b"tensor_file\0"):
+        return "rgl"
+    if path.lower().endswith(".binary") or len(head) >= 12:
+        return "merl"
+    raise FormatError("unrecognized input format (expected MERL .binary or RGL .bsdf)", path)
+
+
+def load_observations(path: str, data: bytes | None = None) -> Observations:
+    """Any supported input -> observations at its own sampling pattern (no resampling)."""
+    from . import merl, rgl
+
+    if data is None:
+        with open(path, "rb") as f:
+            data = f.read()
+    kind = sniff_format(path, data[:16])
+    name = os.path.splitext(os.path.basename(path))[0] if path != "-" else "stdin"
+    if kind == "rgl":
+        obs = rgl.RglBsdf.from_bytes(data, path=path).observations()
+    else:
+        obs = merl.parse_merl(data, path=path).to_observations()
+    obs.name = name
+    return obs
+
+
+__all__ = ["MerlTable", "Observations", "FormatError", "UnsupportedError", "load_observations", "sniff_format"]

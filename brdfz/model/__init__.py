@@ -1,0 +1,1 @@
+"""Training of the neural-process model (needs the optional ``torch`` extra: pip install brdfz[train])."""

@@ -1,0 +1,75 @@
+"""Training data: MERL tables and RGL files as (features, mapped values) point sets in memory.
+
+Each material keeps only its own observations (valid MERL entries, or an RGL file's native
+adaptive samples: no resampling). A step draws, for a batch of materials, target points with
+replacement; the randomness of step ``s`` comes only from (seed, s), so a resumed or distributed
+run draws exactly what an uninterrupted single-process run draws.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import BrdfzError
+from ..features import angle_features, map_values
+from ..formats import load_observations
+
+SUPPORTED_EXTENSIONS = (".binary", ".bsdf")
+
+
+def list_inputs(paths, exclude=()) -> list[str]:
+    """Files given directly, plus .binary/.bsdf files in given folders (other files ignored)."""
+    files = []
+    for p in paths:
+        if os.path.isdir(p):
+            for f in sorted(os.listdir(p)):
+                if f.lower().endswith(SUPPORTED_EXTENSIONS):
+                    files.append(os.path.join(p, f))
+        elif os.path.isfile(p):
+            files.append(p)
+        else:
+            raise BrdfzError("no such file or folder", p)
+    excluded = set(exclude)
+    return [f for f in files if os.path.splitext(os.path.basename(f))[0] not in excluded]
+
+
+@dataclass
+class Material:
+    name: str
+    x: np.ndarray  # (N, 4) float32 features
+    y: np.ndarray  # (N, 3) float32 mapped values
+    source: str
+
+
+def load_material(path: str) -> Material:
+    obs = load_observations(path)
+    ok = np.all(np.isfinite(obs.rgb), axis=1)
+    obs = obs.subset(ok)
+    return Material(obs.name, angle_features(obs.theta_h, obs.theta_d, obs.phi_d), map_values(obs.rgb),
+                    obs.source_format)
+
+
+class PointSampler:
+    def __init__(self, materials: list[Material], seed: int):
+        if not materials:
+            raise BrdfzError("no training materials")
+        self.materials = materials
+        self.seed = seed
+
+    def batch(self, step: int, n_materials: int, n_targets: int):
+        """(material indices (B,), x (B, N, 4), y (B, N, 3), n_context, noise-seed) for one step."""
+        rng = np.random.default_rng([self.seed, step])
+        m = len(self.materials)
+        which = rng.choice(m, size=n_materials, replace=n_materials > m)
+        x = np.empty((n_materials, n_targets, 4), np.float32)
+        y = np.empty((n_materials, n_targets, 3), np.float32)
+        for b, k in enumerate(which):
+            mat = self.materials[k]
+            idx = rng.integers(0, mat.x.shape[0], size=n_targets)
+            x[b] = mat.x[idx]
+            y[b] = mat.y[idx]
+        n_context = int(rng.integers(1, n_targets + 1))
+        return which, x, y, n_context

@@ -1,0 +1,1 @@
+"""Runtime: ONNX Runtime encode/decode of the shipped model, latent refinement, mainNets. No torch."""
