@@ -155,10 +155,21 @@ class MerlTable:
                             name=self.name, source_format="merl")
 
     @classmethod
-    def from_function(cls, fn, name: str = "", chunk: int = 1 << 18, progress=None) -> "MerlTable":
-        """Tabulate ``fn(theta_h, theta_d, phi_d) -> (N, 3) f_r`` at the bin centres above the horizon."""
+    def from_function(cls, fn, name: str = "", chunk: int = 1 << 18, progress=None,
+                      fraction: float = 1.0, seed: int = 0) -> "MerlTable":
+        """Tabulate ``fn(theta_h, theta_d, phi_d) -> (N, 3) f_r`` at the bin centres above the horizon.
+
+        ``fraction < 1`` measures only a random subset of those bins (the others are missing, as
+        unmeasured MERL entries are): a cheaper table with the same sampling distribution.
+        """
         th, td, pd = merl_grid_angles()
         mask = merl_geometric_mask()
+        if fraction < 1:
+            keep = np.flatnonzero(mask)
+            rng = np.random.default_rng(seed)
+            keep = np.sort(rng.choice(keep, size=max(1, int(round(keep.size * fraction))), replace=False))
+            mask = np.zeros(mask.shape, bool)
+            mask.flat[keep] = True
         out = np.full(MERL_SHAPE + (3,), np.nan)
         a, b, c = th[mask], td[mask], pd[mask]
         vals = np.empty((a.size, 3))

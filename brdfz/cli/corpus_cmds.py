@@ -54,10 +54,13 @@ def list_cmd(reference_path, as_json):
 @click.option("--held-out", is_flag=True, help="The held-out reference materials.")
 @click.option("--analytic", is_flag=True, help="The embedded analytic materials.")
 @click.option("--reference", "reference_path", type=click.Path(dir_okay=False), default=None)
+@click.option("--fraction", type=click.FloatRange(0, 1, min_open=True), default=1.0, show_default=True,
+              help="Measure only this random fraction of the bins (others missing): cheaper tables.")
 @force_option
 @quiet_option
 @json_option
-def materialize_cmd(names, out_dir, all_reference, held_out, analytic, reference_path, force, quiet, as_json):
+def materialize_cmd(names, out_dir, all_reference, held_out, analytic, reference_path, fraction, force, quiet,
+                    as_json):
     """Write MERL .binary tables (existing ones are kept unless -f)."""
     from ..corpus.cache import cache_dir
     from ..errors import BrdfzError
@@ -86,7 +89,7 @@ def materialize_cmd(names, out_dir, all_reference, held_out, analytic, reference
         os.makedirs(folder, exist_ok=True)
         with Progress(len(chosen), "materializing", quiet) as bar:
             for n in chosen:
-                results += materialize([n], folder, model, force=force)
+                results += materialize([n], folder, model, force=force, fraction=fraction)
                 bar.update(1)
     if not results:
         raise BrdfzError("nothing to materialize: give NAMES, --all, --held-out or --analytic")

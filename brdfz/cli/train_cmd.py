@@ -46,8 +46,11 @@ def _need_torch():
 @click.option("--val-every", type=click.IntRange(1), default=500, show_default=True)
 @click.option("--ckpt-every", type=click.IntRange(1), default=500, show_default=True)
 @click.option("--resume", is_flag=True, help="Continue from OUT_DIR/checkpoint.pt.")
+@click.option("--stop-at", type=click.IntRange(1), default=None,
+              help="End this run at that step (checkpointed; the schedule still spans --steps).")
 def train(inputs, out_dir, val_inputs, exclude, exclude_held_out, steps, batch_materials, n_targets, lr,
-          latent_dim, dec_width, dec_depth, seed, device, precision, log_every, val_every, ckpt_every, resume):
+          latent_dim, dec_width, dec_depth, seed, device, precision, log_every, val_every, ckpt_every, resume,
+          stop_at):
     """Train the NP model on folders/files of MERL .binary and RGL .bsdf (works under torchrun)."""
     _need_torch()
     from ..corpus.split import HELD_OUT
@@ -65,7 +68,7 @@ def train(inputs, out_dir, val_inputs, exclude, exclude_held_out, steps, batch_m
                       device=device, precision=precision, log_every=log_every, val_every=val_every,
                       ckpt_every=ckpt_every,
                       model=NPConfig(latent_dim=latent_dim, dec_widths=(dec_width,) * dec_depth))
-    run(cfg, files, out_dir, val_files=list_inputs(val_inputs) if val_inputs else (), resume=resume)
+    run(cfg, files, out_dir, val_files=list_inputs(val_inputs) if val_inputs else (), resume=resume, stop_at=stop_at)
 
 
 @click.command("export-model")

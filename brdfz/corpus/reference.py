@@ -107,9 +107,12 @@ class ReferenceModel:
             f = f / mean_cos[:, None]
         return f
 
-    def table(self, name: str, progress=None) -> MerlTable:
+    def table(self, name: str, progress=None, fraction: float = 1.0) -> MerlTable:
+        """The MERL-grid table of a reference material (``fraction`` < 1: a random subset of bins)."""
+        seed = int.from_bytes(name.encode()[:8].ljust(8, b"\0"), "little")
         return MerlTable.from_function(
-            lambda a, b, c: self.eval_fr(name, a, b, c), name=name, chunk=1 << 16, progress=progress
+            lambda a, b, c: self.eval_fr(name, a, b, c), name=name, chunk=1 << 16, progress=progress,
+            fraction=fraction, seed=seed,
         )
 
     def encode_full_table(self, table: MerlTable) -> np.ndarray:
@@ -135,7 +138,7 @@ class ReferenceModel:
 
 
 def materialize(names, out_dir: str, model: "ReferenceModel | None" = None, force: bool = False,
-                log=None):
+                log=None, fraction: float = 1.0):
     """Write MERL ``.binary`` tables of reference materials into ``out_dir``; skip existing ones.
 
     Returns a list of (name, path, seconds) where seconds is None for cached tables.
@@ -152,7 +155,7 @@ def materialize(names, out_dir: str, model: "ReferenceModel | None" = None, forc
             done.append((name, path, None))
             continue
         t0 = time.perf_counter()
-        write_merl(model.table(name), path, force=True)
+        write_merl(model.table(name, fraction=fraction), path, force=True)
         dt = time.perf_counter() - t0
         done.append((name, path, dt))
         if log:

@@ -108,8 +108,12 @@ def model_from_checkpoint(ckpt) -> NeuralProcess:
 
 
 def train(cfg: TrainConfig, files, out_dir: str, val_files=(), resume: bool = False, log=None,
-          materials=None):
-    """Train and write ``out_dir/checkpoint.pt`` (+ ``log.jsonl``). Returns the final model."""
+          materials=None, stop_at: int | None = None):
+    """Train and write ``out_dir/checkpoint.pt`` (+ ``log.jsonl``). Returns the final model.
+
+    ``stop_at`` ends this run early at that step (checkpointed) without changing the schedule,
+    so that ``resume`` continues exactly where an interruption left off.
+    """
     rank, world = _dist()
     if cfg.batch_materials % world:
         raise ValueError(f"batch_materials={cfg.batch_materials} is not divisible by world size {world}")
@@ -144,7 +148,8 @@ def train(cfg: TrainConfig, files, out_dir: str, val_files=(), resume: bool = Fa
     autocast = torch.autocast(device.type, dtype=torch.bfloat16, enabled=cfg.precision == "bf16")
 
     t_last, pts, t_data = time.perf_counter(), 0, 0.0
-    for step in range(start, cfg.steps):
+    end = min(cfg.steps, stop_at or cfg.steps)
+    for step in range(start, end):
         td = time.perf_counter()
         which, x, y, n_ctx = sampler.batch(step, cfg.batch_materials, cfg.n_targets)
         noise = torch.from_numpy(np.random.default_rng([cfg.seed, step, 7]).standard_normal(
@@ -164,7 +169,7 @@ def train(cfg: TrainConfig, files, out_dir: str, val_files=(), resume: bool = Fa
         done = step + 1
         if done % cfg.log_every == 0 or done == cfg.steps:
             now = time.perf_counter()
-            rec = {"step": done, "loss": float(loss), "mse": float(metrics["mse"]), "kl": float(metrics["kl"]),
+            rec = {"step": done, "loss": float(loss.detach()), "mse": float(metrics["mse"]), "kl": float(metrics["kl"]),
                    "lr": lr_at(cfg, step), "s_per_step": (now - t_last) / cfg.log_every * 1.0,
                    "points_per_s": pts / (now - t_last), "data_fraction": t_data / (now - t_last)}
             if val and (done % cfg.val_every == 0 or done == cfg.steps):
@@ -175,6 +180,6 @@ def train(cfg: TrainConfig, files, out_dir: str, val_files=(), resume: bool = Fa
                 with open(os.path.join(out_dir, "log.jsonl"), "a") as f:
                     f.write(json.dumps(rec) + "\n")
             t_last, pts, t_data = time.perf_counter(), 0, 0.0
-        if rank == 0 and (done % cfg.ckpt_every == 0 or done == cfg.steps):
+        if rank == 0 and (done % cfg.ckpt_every == 0 or done == end):
             save_checkpoint(ckpt_path, model, opt, done, cfg, history)
     return model
