@@ -65,7 +65,8 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
                                 RefineSettings(settings.refine_iterations, settings.refine_points,
                                                seed=settings.seed))
         seconds["refine"] = time.perf_counter() - t1
-        meta_errors["refine_energy_ratio"] = float(hist[-1] / hist[0])
+        if hist[0] > 0:
+            meta_errors["refine_energy_ratio"] = float(hist[-1] / hist[0])
     metadata = {
         "source_file": os.path.basename(source_file) if source_file else "",
         "source_format": obs.source_format or "observations",

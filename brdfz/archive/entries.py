@@ -1,0 +1,295 @@
+"""Entries of a .brdfz archive. Entries are values: their arrays are read-only copies.
+
+Constructors validate against the spec and raise :class:`InvalidEntryError` (a ``ValueError`` and a
+``BrdfzError``) so that nothing the writer accepts can be rejected by a reader.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import unicodedata
+
+import numpy as np
+
+from . import layout as L
+from .errors import InvalidEntryError
+from .mainnet import decode_weights, encode_weights, param_count, quantize_int8
+from .metadata import SchemaViolation, encode_metadata
+
+
+def name_problem(name) -> str | None:
+    """Why ``name`` is not a valid entry name (spec "Entry names"), or None."""
+    if not isinstance(name, str):
+        return "not a string"
+    try:
+        raw = name.encode("utf-8")
+    except UnicodeEncodeError:
+        return "not encodable as UTF-8"
+    if not 1 <= len(raw) <= L.MAX_NAME_BYTES:
+        return f"{len(raw)} bytes long (1 to {L.MAX_NAME_BYTES} allowed)"
+    for ch in name:
+        if unicodedata.category(ch) == "Cc":
+            return f"control character U+{ord(ch):04X}"
+    if "\\" in name:
+        return "backslash"
+    if name.startswith("/"):
+        return "leading '/'"
+    for part in name.split("/"):
+        if part in ("", ".", ".."):
+            return f"path component {part!r}" if part else "empty path component"
+    return None
+
+
+def text_problem(s, limit: int) -> str | None:
+    """Model names: UTF-8, 1..limit bytes, no control characters."""
+    if not isinstance(s, str):
+        return "not a string"
+    try:
+        raw = s.encode("utf-8")
+    except UnicodeEncodeError:
+        return "not encodable as UTF-8"
+    if not 1 <= len(raw) <= limit:
+        return f"{len(raw)} bytes long (1 to {limit} allowed)"
+    for ch in s:
+        if unicodedata.category(ch) == "Cc":
+            return f"control character U+{ord(ch):04X}"
+    return None
+
+
+def _check_name(name) -> str:
+    why = name_problem(name)
+    if why:
+        raise InvalidEntryError(f"invalid entry name {name!r}: {why}")
+    return name
+
+
+def _check_metadata(name, metadata) -> dict:
+    metadata = {} if metadata is None else metadata
+    try:
+        encode_metadata(metadata)  # validates, and checks the 64 KiB limit of the JSON text
+    except SchemaViolation as e:
+        raise InvalidEntryError(f"entry {name!r}: invalid metadata: {e}") from None
+    return json.loads(json.dumps(metadata))  # a private deep copy of plain JSON values
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=np.float32, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+class _Entry:
+    kind: str = ""
+    kind_code: int = 0
+
+    def _key(self):
+        raise NotImplementedError
+
+    def __eq__(self, other):
+        return type(self) is type(other) and self._key() == other._key()
+
+    def __hash__(self):
+        return hash((type(self).__name__, self.name))
+
+    def _meta_key(self):
+        return json.dumps(self.metadata, sort_keys=True)
+
+
+class LatentEntry(_Entry):
+    """A latent vector z (float32, 1 <= d <= 64) and the identity of the model that decodes it."""
+
+    kind = "latent"
+    kind_code = L.KIND_LATENT
+
+    def __init__(self, name: str, z, model_hash: bytes, model_name: str, metadata: dict | None = None):
+        self.name = _check_name(name)
+        z = np.asarray(z)
+        if z.ndim != 1 or not 1 <= z.size <= L.MAX_LATENT_DIM:
+            raise InvalidEntryError(f"entry {name!r}: latent must be a vector of 1 to {L.MAX_LATENT_DIM} values, got shape {z.shape}")
+        with np.errstate(over="ignore"):
+            self.z = _frozen(z)
+        if not np.all(np.isfinite(self.z)):
+            raise InvalidEntryError(f"entry {name!r}: latent holds NaN or infinite values (as float32)")
+        if not isinstance(model_hash, (bytes, bytearray)) or len(model_hash) != 32:
+            raise InvalidEntryError(f"entry {name!r}: model_hash must be 32 bytes (SHA-256)")
+        self.model_hash = bytes(model_hash)
+        why = text_problem(model_name, L.MAX_MODEL_NAME_BYTES)
+        if why:
+            raise InvalidEntryError(f"entry {name!r}: invalid model name {model_name!r}: {why}")
+        self.model_name = model_name
+        self.metadata = _check_metadata(name, metadata)
+
+    @property
+    def dim(self) -> int:
+        return int(self.z.size)
+
+    def _key(self):
+        return (self.name, self.z.tobytes(), self.model_hash, self.model_name, self._meta_key())
+
+    def __repr__(self):
+        return f"LatentEntry({self.name!r}, d={self.dim}, model={self.model_name!r})"
+
+
+class MainnetEntry(_Entry):
+    """A standalone per-BRDF mainNet: layers [(W (in, out), b (out,)), ...] float32 and a storage dtype.
+
+    ``layers`` keeps the float32 values given; the writer stores them as ``dtype`` (float16 rounding
+    or per-tensor int8 quantization). An entry read from a file holds the dequantized values, and
+    writing it again reproduces the stored weights byte for byte.
+    """
+
+    kind = "mainnet"
+    kind_code = L.KIND_MAINNET
+
+    def __init__(self, name: str, layers, dtype: str = "float32", metadata: dict | None = None, *,
+                 _payload: bytes | None = None):
+        self.name = _check_name(name)
+        if dtype not in L.DTYPE_CODES:
+            raise InvalidEntryError(f"entry {name!r}: dtype must be one of {sorted(L.DTYPE_CODES)}, got {dtype!r}")
+        self.dtype = dtype
+        layers = list(layers)
+        if not 1 <= len(layers) <= L.MAX_LAYERS:
+            raise InvalidEntryError(f"entry {name!r}: a mainNet has 1 to {L.MAX_LAYERS} layers, got {len(layers)}")
+        frozen = []
+        widths = []
+        for i, layer in enumerate(layers):
+            try:
+                W, b = layer
+            except (TypeError, ValueError):
+                raise InvalidEntryError(f"entry {name!r}: layer {i} is not a (W, b) pair") from None
+            W, b = np.asarray(W), np.asarray(b)
+            if W.ndim != 2 or b.ndim != 1 or W.shape[1] != b.shape[0]:
+                raise InvalidEntryError(f"entry {name!r}: layer {i}: W must be (in, out) and b (out,), got {W.shape} and {b.shape}")
+            if widths and W.shape[0] != widths[-1]:
+                raise InvalidEntryError(f"entry {name!r}: layer {i} takes {W.shape[0]} inputs, the previous layer gives {widths[-1]}")
+            if not widths:
+                widths.append(int(W.shape[0]))
+            widths.append(int(W.shape[1]))
+            with np.errstate(over="ignore"):
+                W, b = _frozen(W), _frozen(b)
+            if not (np.all(np.isfinite(W)) and np.all(np.isfinite(b))):
+                raise InvalidEntryError(f"entry {name!r}: layer {i} holds NaN or infinite weights (as float32)")
+            frozen.append((W, b))
+        self.widths = tuple(widths)
+        problem = widths_problem(self.widths)
+        if problem:
+            raise InvalidEntryError(f"entry {name!r}: {problem}")
+        self.layers = frozen
+        self.metadata = _check_metadata(name, metadata)
+        self._payload = _payload  # the reader's stored payload (already validated), kept verbatim
+        try:
+            self.quantized_bytes  # noqa: B018 (validates float16 range now, not at write time)
+        except ValueError as e:
+            raise InvalidEntryError(f"entry {name!r}: {e}") from None
+
+    @classmethod
+    def _from_payload(cls, name, widths, dtype, payload: bytes, metadata) -> "MainnetEntry":
+        """Reader: payload already validated. Keeps it so that a rewrite stores the same weights."""
+        return cls(name, decode_weights(payload, widths, dtype), dtype, metadata, _payload=bytes(payload))
+
+    @property
+    def n_params(self) -> int:
+        return param_count(self.widths)
+
+    @property
+    def quantized_bytes(self) -> bytes:
+        """The uncompressed weight payload as stored (spec section "mainnet entries")."""
+        if self._payload is None:
+            self._payload = encode_weights(self.layers, self.dtype)
+        return self._payload
+
+    @property
+    def quantized(self) -> list[dict]:
+        """Per tensor, in storage order: {"tensor": "W1"|"b1"|..., "shape", "values" (stored dtype),
+        "scale" (int8 only)}."""
+        out = []
+        for i, (W, b) in enumerate(self.stored_layers()):
+            for label, t in ((f"W{i + 1}", W), (f"b{i + 1}", b)):
+                item = {"tensor": label, "shape": t.shape}
+                if self.dtype == "int8":
+                    item["scale"], item["values"] = quantize_int8(t)
+                else:
+                    item["values"] = t.astype(self.dtype)
+                out.append(item)
+        return out
+
+    def stored_layers(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The float32 values a reader will get back (after float16 rounding / int8 quantization)."""
+        return decode_weights(self.quantized_bytes, self.widths, self.dtype)
+
+    def dequantized(self) -> "MainnetEntry":
+        """This entry as a reader will see it (layers = stored_layers())."""
+        return MainnetEntry._from_payload(self.name, self.widths, self.dtype, self.quantized_bytes, self.metadata)
+
+    def _key(self):
+        return (self.name, self.dtype, self.widths, self.quantized_bytes, self._meta_key())
+
+    def __repr__(self):
+        return f"MainnetEntry({self.name!r}, {'-'.join(map(str, self.widths))}, {self.dtype})"
+
+
+def widths_problem(widths) -> str | None:
+    if not 2 <= len(widths) <= L.MAX_LAYERS + 1:
+        return f"a mainNet has 1 to {L.MAX_LAYERS} layers, got {len(widths) - 1}"
+    if widths[0] != 4 or widths[-1] != 3:
+        return f"mainNet widths must start with 4 and end with 3, got {list(widths)}"
+    if any(not 1 <= w <= L.MAX_WIDTH for w in widths):
+        return f"mainNet layer widths must be 1 to {L.MAX_WIDTH}, got {list(widths)}"
+    n = param_count(widths)
+    if n > L.MAX_PARAMS:
+        return f"mainNet has {n} parameters, the limit is {L.MAX_PARAMS}"
+    return None
+
+
+class ModelEntry(_Entry):
+    """An embedded decoder model (ONNX bytes). Latent entries refer to it by ``sha256``."""
+
+    kind = "model"
+    kind_code = L.KIND_MODEL
+
+    def __init__(self, name: str, onnx_bytes: bytes, metadata: dict | None = None):
+        self.name = _check_name(name)
+        if not isinstance(onnx_bytes, (bytes, bytearray, memoryview)):
+            raise InvalidEntryError(f"entry {name!r}: onnx_bytes must be bytes")
+        self.onnx_bytes = bytes(onnx_bytes)
+        if not 1 <= len(self.onnx_bytes) <= L.MAX_MODEL_BYTES:
+            raise InvalidEntryError(f"entry {name!r}: model is {len(self.onnx_bytes)} bytes (1 to {L.MAX_MODEL_BYTES} allowed)")
+        self.sha256 = hashlib.sha256(self.onnx_bytes).digest()
+        self.metadata = _check_metadata(name, metadata)
+        self._frame: bytes | None = None  # compressed form (cache; reused as read from a file)
+
+    @property
+    def sha256_hex(self) -> str:
+        return self.sha256.hex()
+
+    def _key(self):
+        return (self.name, self.sha256, self._meta_key())
+
+    def __repr__(self):
+        return f"ModelEntry({self.name!r}, {len(self.onnx_bytes)} bytes, sha256 {self.sha256_hex[:12]}...)"
+
+
+class UnknownEntry(_Entry):
+    """An entry of a kind this reader does not know, flagged Optional: skipped but kept verbatim."""
+
+    kind = "unknown"
+
+    def __init__(self, name: str, kind_code: int, body: bytes, metadata: dict | None = None):
+        self.name = _check_name(name)
+        if not isinstance(kind_code, int) or kind_code in L.KIND_NAMES or not 1 <= kind_code <= 255:
+            raise InvalidEntryError(f"entry {name!r}: unknown-kind code must be 4..255, got {kind_code!r}")
+        self.kind_code = kind_code
+        self.body = bytes(body)
+        if len(self.body) > L.MAX_BODY_BYTES:
+            raise InvalidEntryError(f"entry {name!r}: body is {len(self.body)} bytes, the limit is {L.MAX_BODY_BYTES}")
+        self.metadata = _check_metadata(name, metadata)
+
+    def _key(self):
+        return (self.name, self.kind_code, self.body, self._meta_key())
+
+    def __repr__(self):
+        return f"UnknownEntry({self.name!r}, kind {self.kind_code}, {len(self.body)} bytes)"
+
+
+ENTRY_TYPES = (LatentEntry, MainnetEntry, ModelEntry, UnknownEntry)

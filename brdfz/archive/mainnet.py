@@ -1,0 +1,205 @@
+"""Reference numpy evaluation of the mainNet of spec/FORMAT.md, and its weight encodings.
+
+A mainNet is a plain MLP on the angle features ``x`` (4 wide) to a mapped RGB value ``y`` (3 wide):
+dense layers ``h = relu(h @ W + b)``, ``W`` of shape (in, out), ReLU after every layer including the
+last. The shared NP decoder uses the same features and the same output mapping.
+
+    x   = (sqrt(theta_h / (pi/2)), theta_d / (pi/2), sin(2 phi_d), cos(2 phi_d))
+    f_r = expm1(expm1(expm1(expm1(0.15 * y))))      per RGB channel, 1/sr, linear RGB
+    f_r = 0 where cos theta_i <= 0 or cos theta_o <= 0
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import cos_terms
+
+HALF_PI = np.pi / 2
+OUTPUT_SCALE = 0.15
+DEFAULT_WIDTHS = (4, 16, 32, 32, 16, 3)
+INT8_FLUSH = 2.0 ** -100  # int8 tensors with max |t| below this are stored as zeros (scale 0)
+
+
+def mainnet_features(theta_h, theta_d, phi_d) -> np.ndarray:
+    """Rusinkiewicz angles (radians, broadcast) -> features x, shape (N, 4), float32.
+
+    Computed in float64, rounded once to float32. ``theta_h`` below 0 is clamped to 0.
+    """
+    th, td, pd = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64).ravel() for a in (theta_h, theta_d, phi_d))
+    )
+    x = np.stack(
+        [np.sqrt(np.clip(th, 0.0, None) / HALF_PI), td / HALF_PI, np.sin(2 * pd), np.cos(2 * pd)],
+        axis=-1,
+    )
+    return x.astype(np.float32)
+
+
+def _layers_of(layers):
+    return layers.layers if hasattr(layers, "layers") else layers
+
+
+def mainnet_eval(layers, x) -> np.ndarray:
+    """Evaluate the MLP in float32: ``layers`` is [(W (in,out), b (out,)), ...] or a MainnetEntry.
+
+    Returns the mapped output y (N, 3) float32, >= 0 (ReLU after the last layer too).
+    """
+    h = np.asarray(x, dtype=np.float32)
+    h = h.reshape(-1, h.shape[-1])
+    for W, b in _layers_of(layers):
+        h = np.maximum(h @ np.asarray(W, np.float32) + np.asarray(b, np.float32), np.float32(0))
+    return h
+
+
+def unmap_output(y) -> np.ndarray:
+    """Mapped output y -> f_r (1/sr): expm1 applied four times to 0.15 * y. float64, +inf on overflow."""
+    v = OUTPUT_SCALE * np.asarray(y, dtype=np.float64)
+    with np.errstate(over="ignore"):
+        for _ in range(4):
+            v = np.expm1(v)
+    return v
+
+
+def map_output(f_r) -> np.ndarray:
+    """Inverse of :func:`unmap_output` (training targets): log1p four times, divided by 0.15."""
+    v = np.asarray(f_r, dtype=np.float64)
+    for _ in range(4):
+        v = np.log1p(v)
+    return v / OUTPUT_SCALE
+
+
+def mainnet_brdf(layers, theta_h, theta_d, phi_d) -> np.ndarray:
+    """f_r (N, 3) of a mainNet at Rusinkiewicz angles, 0 below the horizon (the whole spec pipeline)."""
+    th, td, pd = np.broadcast_arrays(
+        *(np.asarray(a, dtype=np.float64).ravel() for a in (theta_h, theta_d, phi_d))
+    )
+    f = unmap_output(mainnet_eval(layers, mainnet_features(th, td, pd)))
+    ci, co = cos_terms(th, td, pd)
+    f[(ci <= 0) | (co <= 0)] = 0.0
+    return f
+
+
+def widths_of(layers) -> tuple[int, ...]:
+    layers = _layers_of(layers)
+    return (int(np.shape(layers[0][0])[0]),) + tuple(int(np.shape(W)[1]) for W, _ in layers)
+
+
+def param_count(widths) -> int:
+    return sum(int(a) * int(b) + int(b) for a, b in zip(widths[:-1], widths[1:]))
+
+
+def random_layers(widths=DEFAULT_WIDTHS, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+    """He-initialised float32 weights (tests, examples, size measurements)."""
+    rng = np.random.default_rng(seed)
+    return [
+        (rng.normal(0, np.sqrt(2.0 / a), (a, b)).astype(np.float32), rng.normal(0, 0.05, b).astype(np.float32))
+        for a, b in zip(widths[:-1], widths[1:])
+    ]
+
+
+# --- int8: value = scale * q, q in [-127, 127], one float32 scale per tensor ---------------------
+
+_F127 = np.float32(127)
+
+
+def int8_scale(t: np.ndarray) -> np.float32:
+    """Canonical per-tensor scale: the smallest float32 s with float32(s * 127) >= max |t|.
+
+    With this choice quantizing the dequantized values gives back the same (scale, q): write ->
+    read -> write is byte-identical. Tensors with max |t| < 2**-100 get scale 0 (all zeros).
+    """
+    t = np.asarray(t, dtype=np.float32)
+    m = np.float32(np.max(np.abs(t))) if t.size else np.float32(0)
+    if not m >= INT8_FLUSH:
+        return np.float32(0)
+    s = np.float32(np.float64(m) / 127.0)
+    up, down = np.float32(np.inf), np.float32(0)
+    while np.float32(s * _F127) < m:
+        s = np.nextafter(s, up)
+    while True:
+        p = np.nextafter(s, down)
+        if np.float32(p * _F127) >= m:
+            s = p
+        else:
+            return np.float32(s)
+
+
+def quantize_int8(t: np.ndarray) -> tuple[np.float32, np.ndarray]:
+    """float32 tensor -> (scale, q int8) with q = round-half-even(t / scale) computed in float64."""
+    t = np.asarray(t, dtype=np.float32)
+    s = int8_scale(t)
+    if s == 0:
+        return s, np.zeros(t.shape, dtype=np.int8)
+    q = np.clip(np.rint(t.astype(np.float64) / np.float64(s)), -127, 127).astype(np.int8)
+    return s, q
+
+
+def dequantize_int8(scale, q: np.ndarray) -> np.ndarray:
+    """value = scale * q, one float32 multiplication (round to nearest)."""
+    return (np.float32(scale) * np.asarray(q).astype(np.float32)).astype(np.float32)
+
+
+def encode_weights(layers, dtype: str) -> bytes:
+    """The uncompressed mainNet payload of spec section "mainnet entries" for float32 ``layers``.
+
+    float32/float16: every tensor in the order W1, b1, W2, b2, ... (row-major, little-endian).
+    int8: the 2L float32 scales (W1, b1, W2, b2, ...) first, then the int8 tensors in that order.
+    Raises ValueError for values float16 cannot hold.
+    """
+    tensors = [t for W, b in layers for t in (np.asarray(W, np.float32), np.asarray(b, np.float32))]
+    if dtype == "float32":
+        return b"".join(np.ascontiguousarray(t, dtype="<f4").tobytes() for t in tensors)
+    if dtype == "float16":
+        with np.errstate(over="ignore"):
+            half = [np.ascontiguousarray(t, dtype="<f2") for t in tensors]
+        if not all(np.all(np.isfinite(h)) for h in half):
+            raise ValueError("a weight is outside the float16 range (|w| > 65504)")
+        return b"".join(h.tobytes() for h in half)
+    if dtype == "int8":
+        pairs = [quantize_int8(t) for t in tensors]
+        scales = np.array([s for s, _ in pairs], dtype="<f4").tobytes()
+        return scales + b"".join(np.ascontiguousarray(q, dtype=np.int8).tobytes() for _, q in pairs)
+    raise ValueError(f"unknown mainnet dtype {dtype!r}")
+
+
+def payload_size(widths, dtype: str) -> int:
+    from .layout import DTYPE_SIZES
+
+    n_layers = len(widths) - 1
+    return param_count(widths) * DTYPE_SIZES[dtype] + (8 * n_layers if dtype == "int8" else 0)
+
+
+def decode_weights(payload: bytes, widths, dtype: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Inverse of :func:`encode_weights` -> float32 layers. Raises ValueError on forbidden values
+    (NaN/inf weights or scales, negative scales, int8 -128). ``len(payload)`` must be exact."""
+    if len(payload) != payload_size(widths, dtype):
+        raise ValueError(f"payload is {len(payload)} bytes, widths need {payload_size(widths, dtype)}")
+    shapes = [s for a, b in zip(widths[:-1], widths[1:]) for s in ((a, b), (b,))]
+    out: list[np.ndarray] = []
+    pos = 0
+    if dtype == "int8":
+        scales = np.frombuffer(payload, dtype="<f4", count=len(shapes)).astype(np.float32)
+        if not np.all(np.isfinite(scales)):
+            raise ValueError("an int8 scale is NaN or infinite")
+        if np.any(scales < 0) or np.any(np.signbit(scales)):
+            raise ValueError("an int8 scale is negative")
+        pos = 4 * len(shapes)
+        for s, shape in zip(scales, shapes):
+            n = int(np.prod(shape))
+            q = np.frombuffer(payload, dtype=np.int8, count=n, offset=pos)
+            if np.any(q == -128):
+                raise ValueError("int8 value -128 is reserved")
+            out.append(dequantize_int8(s, q).reshape(shape))
+            pos += n
+    else:
+        code = "<f4" if dtype == "float32" else "<f2"
+        size = 4 if dtype == "float32" else 2
+        for shape in shapes:
+            n = int(np.prod(shape))
+            t = np.frombuffer(payload, dtype=code, count=n, offset=pos).astype(np.float32)
+            if not np.all(np.isfinite(t)):
+                raise ValueError(f"a {dtype} weight is NaN or infinite")
+            out.append(t.reshape(shape))
+            pos += n * size
+    return [(out[2 * i], out[2 * i + 1]) for i in range(len(out) // 2)]

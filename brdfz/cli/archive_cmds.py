@@ -1,0 +1,223 @@
+"""``brdfz info|ls|add|extract|rm``: inspect and edit .brdfz archives (material libraries).
+
+The verbs follow zip/tar/ar: ``add`` merges archives into a library (creating it), ``extract`` writes
+a new archive with some entries (and the embedded models they need), ``rm`` deletes entries.
+Edits rewrite the library atomically; other outputs are never overwritten without ``-f``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import click
+
+from .common import emit_json, force_option, json_option, quiet_option, verbose_option
+
+
+def register(cli: click.Group) -> None:
+    for cmd in (info_cmd, ls_cmd, add_cmd, extract_cmd, rm_cmd):
+        cli.add_command(cmd)
+
+
+def _fmt_bytes(n: int) -> str:
+    return f"{n:,} B" if n < 10_000 else (f"{n / 1024:.1f} KiB" if n < 10 << 20 else f"{n / (1 << 20):.1f} MiB")
+
+
+def entry_info(arc, e, size: int) -> dict:
+    """JSON description of one entry (``brdfz info --json``)."""
+    from ..archive import LatentEntry, MainnetEntry, ModelEntry
+
+    d = {"name": e.name, "kind": e.kind, "size_bytes": size, "metadata": e.metadata}
+    if isinstance(e, LatentEntry):
+        model = arc.model_for(e)
+        d.update(dim=e.dim, dtype="float32", z=[float(v) for v in e.z], model_name=e.model_name,
+                 model_sha256=e.model_hash.hex(), model_embedded=model is not None,
+                 model_entry=model.name if model else None)
+    elif isinstance(e, MainnetEntry):
+        d.update(dtype=e.dtype, widths=list(e.widths), params=e.n_params,
+                 quantization=_quantization(e.dtype), payload_bytes=len(e.quantized_bytes))
+    elif isinstance(e, ModelEntry):
+        d.update(format="onnx", sha256=e.sha256_hex, model_bytes=len(e.onnx_bytes),
+                 used_by=[z.name for z in arc.latents() if z.model_hash == e.sha256])
+    else:
+        d.update(kind_code=e.kind_code, optional=True, body_bytes=len(e.body))
+    return d
+
+
+def _quantization(dtype: str) -> str:
+    return {"float32": "none (IEEE binary32)", "float16": "IEEE binary16 (round to nearest even)",
+            "int8": "per-tensor float32 scale, value = scale * q, q in [-127, 127]"}[dtype]
+
+
+def _read(path):
+    from ..archive import read_archive
+
+    return read_archive(path)
+
+
+def _sizes(arc):
+    return arc.sizes if arc.sizes is not None else arc.entry_sizes()
+
+
+@click.command("info")
+@click.argument("file", type=click.Path(dir_okay=False, allow_dash=True))
+@json_option
+def info_cmd(file, as_json):
+    """Describe an archive: format version, then each entry (kind, size, shape, model, metadata)."""
+    arc = _read(file)
+    sizes = _sizes(arc)
+    entries = [entry_info(arc, e, s) for e, s in zip(arc.entries, sizes)]
+    total = 20 + sum(sizes)
+    doc = {"path": file, "format": "brdfz", "format_version": "%d.%d" % arc.version, "file_bytes": total,
+           "entry_count": len(arc), "self_contained": arc.is_self_contained(), "entries": entries}
+    if as_json:
+        emit_json(doc)
+        return
+    click.echo(f"{file}: brdfz archive, format {doc['format_version']}, {len(arc)} "
+               f"entr{'y' if len(arc) == 1 else 'ies'}, {total:,} bytes"
+               + ("" if not arc.latents() else (", self-contained" if doc["self_contained"] else ", needs external model(s)")))
+    for i, d in enumerate(entries):
+        click.echo(f"[{i}] {d['name']}")
+        click.echo(f"    kind:      {d['kind']}" + (f" (code {d['kind_code']}, optional, skipped)" if d["kind"] == "unknown" else ""))
+        click.echo(f"    size:      {d['size_bytes']:,} bytes")
+        if d["kind"] == "latent":
+            click.echo(f"    latent:    {d['dim']}-D float32 [{', '.join(f'{v:.6g}' for v in d['z'])}]")
+            emb = f"embedded as '{d['model_entry']}'" if d["model_embedded"] else "not embedded"
+            click.echo(f"    model:     {d['model_name']} ({emb})")
+            click.echo(f"    sha256:    {d['model_sha256']}")
+        elif d["kind"] == "mainnet":
+            click.echo(f"    network:   {'-'.join(map(str, d['widths']))} ({d['params']:,} parameters), ReLU MLP")
+            click.echo(f"    weights:   {d['dtype']}: {d['quantization']}")
+        elif d["kind"] == "model":
+            click.echo(f"    model:     ONNX, {d['model_bytes']:,} bytes decoded")
+            click.echo(f"    sha256:    {d['sha256']}")
+            click.echo(f"    used by:   {', '.join(d['used_by']) or '(no latent entry)'}")
+        else:
+            click.echo(f"    body:      {d['body_bytes']:,} bytes")
+        if d["metadata"]:
+            click.echo("    metadata:")
+            for k in sorted(d["metadata"]):
+                v = d["metadata"][k]
+                # JSON-quote anything but plain printable text: metadata may hold terminal escapes
+                text = v if isinstance(v, str) and v.isprintable() else json.dumps(v, sort_keys=True, separators=(", ", ": "))
+                click.echo(f"      {k}: {text}")
+
+
+def _detail(d: dict) -> str:
+    if d["kind"] == "latent":
+        return f"d={d['dim']} {d['model_name']}" + ("" if d["model_embedded"] else " (model not embedded)")
+    if d["kind"] == "mainnet":
+        return f"{d['dtype']} {'-'.join(map(str, d['widths']))}"
+    if d["kind"] == "model":
+        return f"onnx sha256:{d['sha256'][:16]}"
+    return f"kind {d['kind_code']}"
+
+
+@click.command("ls")
+@click.argument("file", type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-l", "long", is_flag=True, help="Long listing: kind, size in bytes, details, name.")
+@json_option
+def ls_cmd(file, long, as_json):
+    """List entry names (one per line), like tar -t."""
+    arc = _read(file)
+    sizes = _sizes(arc)
+    if as_json:
+        emit_json([{"name": e.name, "kind": e.kind, "size_bytes": s} for e, s in zip(arc.entries, sizes)])
+        return
+    for e, s in zip(arc.entries, sizes):
+        if long:
+            d = entry_info(arc, e, s)
+            click.echo(f"{e.kind:8s} {s:>9,d}  {_detail(d):40s} {e.name}")
+        else:
+            click.echo(e.name)
+
+
+def _write(arc, path, force):
+    from ..archive import write_archive
+
+    write_archive(arc, path, force=force)
+
+
+@click.command("add")
+@click.argument("library", type=click.Path(dir_okay=False))
+@click.argument("sources", nargs=-1, required=True, type=click.Path(dir_okay=False, allow_dash=True))
+@click.option("-f", "--force", is_flag=True, help="Replace entries of the same name already in LIBRARY.")
+@verbose_option
+def add_cmd(library, sources, force, verbose):
+    """Add the entries of SOURCES (.brdfz archives) to LIBRARY, creating it if missing.
+
+    Embedded models come along; a model already in LIBRARY (same SHA-256) is not added twice.
+    A name already in LIBRARY is an error unless -f. LIBRARY is rewritten atomically.
+    """
+    from ..archive import Archive, InvalidEntryError, ModelEntry
+    from ..errors import BrdfzError
+
+    lib = _read(library) if os.path.exists(library) else Archive()
+    for src in sources:
+        arc = _read(src)
+        for e in arc.entries:
+            if isinstance(e, ModelEntry):
+                have = next((m for m in lib.models() if m.sha256 == e.sha256), None)
+                if have is not None:
+                    if verbose:
+                        click.echo(f"model {e.name!r} already in {library} as {have.name!r}", err=True)
+                    continue
+            if e.name in lib and not force:
+                raise BrdfzError(f"entry {e.name!r} (from {src}) already exists; use -f to replace it", library)
+            try:
+                lib.add(e, replace=force)
+            except InvalidEntryError as err:
+                raise BrdfzError(err.message, src) from None
+            if verbose:
+                click.echo(f"added {e.kind} {e.name!r} from {src}", err=True)
+    _write(lib, library, force=True)
+
+
+@click.command("extract")
+@click.argument("library", type=click.Path(dir_okay=False, allow_dash=True))
+@click.argument("names", nargs=-1)
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, allow_dash=True),
+              help="Output archive ('-' for stdout).")
+@force_option
+@quiet_option
+def extract_cmd(library, names, output, force, quiet):
+    """Write a new archive holding the entries NAMES of LIBRARY (all if none) and the models they need."""
+    from ..archive import Archive
+
+    lib = _read(library)
+    chosen = list(names) or lib.names()
+    missing = [n for n in dict.fromkeys(chosen) if n not in lib]
+    if missing:
+        from ..archive import EntryNotFoundError
+
+        raise EntryNotFoundError(f"entry {missing[0]!r} not found" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""), library)
+    picked = {n for n in chosen}
+    for n in list(picked):
+        e = lib.get(n)
+        if e.kind == "latent":
+            m = lib.model_for(e)
+            if m is not None:
+                picked.add(m.name)
+            elif not quiet:
+                click.echo(f"brdfz: warning: {library}: model of {n!r} ({e.model_name}) is not embedded", err=True)
+    out = Archive([e for e in lib.entries if e.name in picked])  # library order
+    _write(out, output, force=force)
+
+
+@click.command("rm")
+@click.argument("library", type=click.Path(dir_okay=False))
+@click.argument("names", nargs=-1, required=True)
+def rm_cmd(library, names):
+    """Remove entries from LIBRARY (rewritten atomically). Every NAME must exist.
+
+    Only the named entries go: an embedded model stays until it is named too.
+    """
+    from ..archive import EntryNotFoundError
+
+    lib = _read(library)
+    for n in dict.fromkeys(names):
+        if n not in lib:
+            raise EntryNotFoundError(f"entry {n!r} not found", library)
+        lib.remove(n)
+    _write(lib, library, force=True)
