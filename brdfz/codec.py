@@ -23,7 +23,7 @@ class EncodeSettings:
     fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
     seed: int = 0
     mainnet_dtype: str = "float16"
-    finetune_steps: int = 300
+    finetune_steps: int = 1000
 
     def to_dict(self) -> dict:
         d = {"mode": self.mode, "refine": self.refine, "seed": self.seed}
@@ -84,11 +84,15 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         layers, info = mainnet_from_latent(runtime, z, x, y, settings)
         seconds["mainnet"] = time.perf_counter() - t2
         metadata["errors"].update(info)
+        # A mainnet entry is meant to be tiny: keep only what identifies how it was made.
+        metadata["encoder"] = {k: metadata["encoder"][k] for k in ("mode", "mainnet_dtype", "finetune_steps", "seed")}
+        metadata["errors"] = {k: v for k, v in metadata["errors"].items() if k.endswith("mapped_rmse")}
         from .archive import MainnetEntry
 
         entry = MainnetEntry(entry_name, layers, settings.mainnet_dtype, metadata)
     else:
         raise BrdfzError(f"unknown mode {settings.mode!r} (latent or mainnet)")
+    metadata["errors"] = {k: float(f"{v:.4g}") for k, v in metadata["errors"].items()}
     seconds["total"] = time.perf_counter() - t0
     return EncodeResult(entry, seconds, int(x.shape[0]))
 

@@ -33,7 +33,7 @@ def _default_output(path: str, new_ext: str) -> str:
               help="Refinement iterations (Levenberg-Marquardt).")
 @click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "int8", "float32"]), default="float16",
               show_default=True, help="mainnet weight storage.")
-@click.option("--finetune-steps", type=click.IntRange(0, 100000), default=300, show_default=True,
+@click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
               help="mainnet: fine-tuning steps on the observations.")
 @click.option("--fraction", type=click.FloatRange(0, 1, min_open=True), default=1.0,
               help="Use only this random fraction of the observations (sparse-input experiments).")

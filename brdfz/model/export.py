@@ -183,3 +183,31 @@ def _write(path: str, data: bytes) -> None:
     from ..fileio import write_bytes_atomic
 
     write_bytes_atomic(path, data, force=True)
+
+
+def quantize_decoder(out_dir: str) -> str:
+    """Write ``decoder_int8.onnx``: the decoder with int8 weights (dynamic activation quantization).
+
+    The fp32 ``decoder.onnx`` stays the model's definition and identity; the int8 graph is a
+    faster way to evaluate it on CPUs with int8 dot-product instructions (VNNI/AMX), used for
+    full-table decodes when its error is within budget (see the model card).
+    """
+    import json
+    import os
+    import tempfile
+
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    src = os.path.join(out_dir, "decoder.onnx")
+    with tempfile.TemporaryDirectory() as tmp:
+        dst = os.path.join(tmp, "decoder_int8.onnx")
+        quantize_dynamic(src, dst, weight_type=QuantType.QInt8, per_channel=True)
+        with open(dst, "rb") as f:
+            data = f.read()
+    _write(os.path.join(out_dir, "decoder_int8.onnx"), data)
+    manifest_path = os.path.join(out_dir, "model.json")
+    with open(manifest_path) as f:
+        manifest = json.load(f)
+    manifest["files"]["decoder_int8"] = "decoder_int8.onnx"
+    _write(manifest_path, (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode())
+    return os.path.join(out_dir, "decoder_int8.onnx")

@@ -25,6 +25,7 @@ class NPConfig:
     agg_widths: tuple = (128, 128)  # a: mean r -> hidden layers -> linear heads mu, log sigma^2
     dec_widths: tuple = (400, 400, 400, 400, 400, 400)  # g: [x(4), z] -> 6 x 400 -> 3 (the paper's)
     sigma_err: float = 0.2  # Sigma_err = sigma_err * I in Eq. 12
+    output_bias_init: float = 1.0  # initial bias of g's last layer (mapped values average ~1)
     n_features: int = 4
     n_channels: int = 3
 
@@ -59,6 +60,9 @@ class NeuralProcess(nn.Module):
         self.g_x = nn.Linear(f, cfg.dec_widths[0])
         self.g_z = nn.Linear(d, cfg.dec_widths[0], bias=False)
         self.g = mlp(cfg.dec_widths + (c,), final_relu=True)
+        # The output ReLU is dead wherever its input is negative; start every channel alive at
+        # about the mean mapped value (~1) so that no channel begins with zero gradient.
+        nn.init.constant_(self.g[-2].bias, cfg.output_bias_init)
 
     def encode(self, x: torch.Tensor, y: torch.Tensor, mask: torch.Tensor | None = None):
         """x (B, N, 4), y (B, N, 3) [, mask (B, N) of 0/1] -> mu, logvar (B, d)."""

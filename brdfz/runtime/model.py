@@ -52,7 +52,7 @@ def model_dir(name_or_path: str | None = None) -> str:
 class NPRuntime:
     """Encoder, aggregator and decoder sessions of one model folder (sessions created on first use)."""
 
-    def __init__(self, folder: str | None = None, threads: int | None = None):
+    def __init__(self, folder: str | None = None, threads: int | None = None, precision: str | None = None):
         self.folder = model_dir(folder)
         try:
             with open(os.path.join(self.folder, "model.json")) as f:
@@ -62,6 +62,13 @@ class NPRuntime:
         self.name = self.manifest["name"]
         self.latent_dim = int(self.manifest["config"]["latent_dim"])
         self.threads = threads
+        # Full-table decodes may use the int8 decoder graph when the model card says its error is
+        # within budget; refinement and point queries always use the fp32 definition.
+        self.precision = precision or self.manifest.get("table_precision", "fp32")
+        if self.precision not in ("fp32", "int8"):
+            raise ModelError(f"unknown decode precision {self.precision!r} (fp32 or int8)")
+        if self.precision == "int8" and not self.has("decoder_int8"):
+            self.precision = "fp32"
 
     def _bytes(self, key: str) -> bytes:
         path = os.path.join(self.folder, self.manifest["files"][key])
@@ -79,6 +86,10 @@ class NPRuntime:
     @cached_property
     def _decoder(self):
         return make_session(self.decoder_bytes, self.threads)
+
+    @cached_property
+    def _decoder_int8(self):
+        return make_session(self._bytes("decoder_int8"), self.threads)
 
     @cached_property
     def _encoder(self):
@@ -112,7 +123,8 @@ class NPRuntime:
         return run_decoder(self._decoder, x, z, progress)
 
     def decode_table(self, z: np.ndarray, name: str = "", progress=None) -> MerlTable:
-        return table_from_mapped(self.decode_mapped(merl_grid_features(), z, progress), name)
+        session = self._decoder_int8 if self.precision == "int8" else self._decoder
+        return table_from_mapped(run_decoder(session, merl_grid_features(), z, progress), name)
 
 
 def run_decoder(session, x: np.ndarray, z: np.ndarray, progress=None) -> np.ndarray:

@@ -1,0 +1,72 @@
+"""brdfz's own modes in the bench: ``brdfz-latent`` and ``brdfz-mainnet``.
+
+Both run the real encode path (``brdfz.codec``): observations -> ONNX encoder -> refined latent
+(-> hyperNet -> fine-tuned mainNet). An RGL input is encoded from its native observations, not
+from the dense table the bench uses as the reference. Storage is the archive entry's own size
+(header included); ``shared_bytes`` is the decoder graph a latent needs (counted once, Eq. 13).
+A mainnet entry needs no shared data.
+"""
+
+from __future__ import annotations
+
+import os
+
+from ..brdf import MerlTable
+from ..errors import BrdfzError
+from .methods import Encoded, Method, MethodUnavailable, register_method
+
+
+def _observations(table: MerlTable):
+    path = table.meta.get("path")
+    if table.meta.get("source") == "rgl" and path:
+        from ..formats.rgl import RglBsdf
+
+        return RglBsdf.from_file(path).observations()
+    return table.to_observations()
+
+
+class _Ours(Method):
+    mode = "latent"
+
+    def __init__(self, ctx):
+        from ..runtime.model import NPRuntime
+
+        try:
+            self.runtime = NPRuntime(ctx.options.get("model"))
+        except BrdfzError as e:
+            raise MethodUnavailable(str(e)) from None
+        if self.mode == "mainnet" and not self.runtime.has("hypernet"):
+            raise MethodUnavailable(f"model {self.runtime.name} has no hyperNet")
+        self.shared_bytes = len(self.runtime.decoder_bytes) if self.mode == "latent" else 0
+
+    def encode(self, table: MerlTable) -> Encoded:
+        from ..archive import entry_size
+        from ..codec import EncodeSettings, encode_observations
+
+        res = encode_observations(_observations(table), self.runtime, EncodeSettings(mode=self.mode),
+                                  name=table.name or "brdf")
+        return Encoded(payload=res.entry, nbytes=entry_size(res.entry), meta={"seconds": res.seconds})
+
+    def decode(self, encoded: Encoded) -> MerlTable:
+        from ..codec import decode_entry
+
+        return decode_entry(encoded.payload, runtime=self.runtime)
+
+    def notes(self):
+        return [f"{self.name}: model {self.runtime.name} ({os.path.basename(self.runtime.folder)})"]
+
+
+class Latent(_Ours):
+    name = "brdfz-latent"
+    description = "brdfz: encoder + refinement -> 7-D latent -> shared decoder"
+    mode = "latent"
+
+
+class Mainnet(_Ours):
+    name = "brdfz-mainnet"
+    description = "brdfz: hyperNet -> fine-tuned standalone mainNet (fp16)"
+    mode = "mainnet"
+
+
+register_method("brdfz-latent", Latent, description=Latent.description)
+register_method("brdfz-mainnet", Mainnet, description=Mainnet.description)

@@ -1,0 +1,139 @@
+"""``brdfz bench``: rendering PSNR, storage and speed of every method, one protocol for all."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import click
+
+from .common import force_option, quiet_option, verbose_option
+
+
+def register(cli: click.Group) -> None:
+    cli.add_command(bench)
+
+
+def _split_list(values) -> list[str]:
+    out = []
+    for v in values or ():
+        out += [t.strip() for t in str(v).split(",") if t.strip()]
+    return out
+
+
+@click.command("bench")
+@click.argument("inputs", nargs=-1, type=click.Path())
+@click.option("--envmap", "envmaps", multiple=True, metavar="FILE",
+              help="Equirectangular EXR environment (repeatable); 'default' = the embedded map "
+                   "(used when no --envmap is given).")
+@click.option("--methods", "methods", multiple=True, metavar="LIST",
+              help="Comma-separated method names, 'pca' (= pca-k for each --pca-k) or 'all' (default).")
+@click.option("--pca-k", "pca_k", default="1,2,3,4,5", show_default=True, metavar="K,..",
+              help="PCA components per channel for the 'pca' family.")
+@click.option("--pca-train", type=click.Choice(["auto", "reference", "analytic"]), default="auto",
+              show_default=True, help="PCA training set: cached reference training split, or the analytic "
+                                      "materials (leave-one-out); auto = reference when cached.")
+@click.option("--analytic", "analytic_names", multiple=True, metavar="NAMES",
+              help="With no FILES: only these embedded analytic materials (comma-separated).")
+@click.option("--resolution", type=click.IntRange(8, 2048), default=128, show_default=True,
+              help="Sphere image size in pixels.")
+@click.option("--lights", "n_lights", type=int, default=512, show_default=True,
+              help="Median-cut lights per environment (a power of two).")
+@click.option("--reference", "reference_path", type=click.Path(dir_okay=False), default=None,
+              help="npbrdf_reference.npz for the paper-np peer (default: $BRDFZ_REFERENCE or ../shared).")
+@click.option("--json", "json_out", type=click.Path(dir_okay=False), default=None, metavar="OUT",
+              help="Write the full results as JSON.")
+@click.option("--markdown", "md_out", type=click.Path(dir_okay=False), default=None, metavar="OUT",
+              help="Write the results as a markdown report.")
+@click.option("--images", "images_dir", type=click.Path(file_okay=False), default=None, metavar="DIR",
+              help="Write EXR renders and PNG previews (reference | reconstruction | error map).")
+@click.option("--plot", "plot_out", type=click.Path(dir_okay=False), default=None, metavar="OUT.png",
+              help="Per-material PSNR bars and PSNR vs bytes (needs matplotlib).")
+@click.option("--no-per-material", is_flag=True, help="Only the mean rows on stdout.")
+@click.option("--list-methods", is_flag=True, help="List the registered methods and exit.")
+@force_option
+@quiet_option
+@verbose_option
+def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution, n_lights, reference_path,
+          json_out, md_out, images_dir, plot_out, no_per_material, list_methods, force, quiet, verbose):
+    """Compare representations of measured BRDFs by size and by their look under light.
+
+    FILES or DIRS: MERL .binary and RGL .bsdf (folders: their .binary/.bsdf files). With none, the
+    embedded analytic corpus. Each method encodes and decodes every table; the decoded tables and
+    the reference are rendered as spheres under each environment with the same fixed lights and
+    compared by PSNR (linear HDR, peak = reference maximum) and by a table-space RMSE.
+    Protocol: benchmarks/PROTOCOL.md.
+    """
+    from ..bench.envmap import load_envmap
+    from ..bench.methods import METHODS, BenchContext, load_methods
+    from ..bench.report import markdown, plot_available, text_table, to_json, write_plot, write_text
+    from ..bench.runner import BenchOptions, collect_materials, image_paths, run_bench
+    from ..errors import BrdfzError, OutputExistsError
+
+    def log(msg: str) -> None:
+        if not quiet:
+            click.echo(msg, err=True)
+
+    if list_methods:
+        load_methods()
+        for name, info in METHODS.items():
+            fam = f" (family: {info.pattern})" if info.pattern else ""
+            click.echo(f"{name:16s} {info.description}{fam}{'' if info.default else ' [not in all]'}")
+        return
+    try:
+        ks = tuple(int(k) for k in _split_list([pca_k]))
+    except ValueError:
+        raise BrdfzError(f"--pca-k takes comma-separated integers, got {pca_k!r}") from None
+    if not ks or min(ks) < 1:
+        raise BrdfzError("--pca-k values must be >= 1")
+    if n_lights < 1 or n_lights & (n_lights - 1):
+        raise BrdfzError(f"--lights must be a power of two, got {n_lights}")
+    for out in (json_out, md_out, plot_out):
+        if out and out != "-" and os.path.exists(out) and not force:
+            raise OutputExistsError("already exists; use -f to overwrite", out)
+    # Inputs and environments first: bad files fail before any work.
+    materials = collect_materials(list(inputs), _split_list(analytic_names) or None, log=log, verbose=verbose)
+    envs = [load_envmap(e) for e in (envmaps or ("default",))]
+    names = [e.name for e in envs]
+    if len(set(names)) != len(names):
+        raise BrdfzError(f"two environments share a name: {', '.join(names)} (rename one file)")
+    ctx = BenchContext(pca_k=ks, reference_path=reference_path, log=log if verbose else (lambda m: None),
+                       verbose=verbose, options={"pca_train": pca_train})
+    if images_dir:
+        os.makedirs(images_dir, exist_ok=True)
+        if not force:
+            from ..bench.methods import expand_method_names
+
+            for m in materials:
+                for e in envs:
+                    for meth in [None] + expand_method_names(list(methods) or ["all"], ctx):
+                        for p in image_paths(images_dir, m.name, e.name, meth):
+                            if os.path.exists(p):
+                                raise OutputExistsError("already exists; use -f to overwrite", p)
+    if not inputs:
+        log(f"no FILES given: benchmarking the embedded analytic corpus ({len(materials)} materials)")
+    argv = sys.argv[2:] if sys.argv[1:2] == ["bench"] else None  # None: called through the API
+    command = ("brdfz bench " + " ".join(_quote(a) for a in argv)).strip() if argv is not None else "brdfz bench"
+    report = run_bench(materials, envs, list(methods) or ["all"], ctx,
+                       BenchOptions(resolution, n_lights, images_dir, force), progress=log, command=command)
+    if not report["summary"]:
+        raise BrdfzError("no method could run: " + "; ".join(f"{s['name']}: {s['reason']}"
+                                                           for s in report["skipped"]))
+    if json_out:
+        write_text(json_out, to_json(report), force)
+    if md_out:
+        write_text(md_out, markdown(report), force)
+    if plot_out:
+        if plot_available():
+            write_plot(report, plot_out, force)
+        else:
+            log(f"note: matplotlib is not installed: no plot written to {plot_out} "
+                f"(pip install 'brdfz[plot]')")
+    if not quiet and json_out != "-" and md_out != "-":
+        click.echo(text_table(report, per_material=not no_per_material), nl=False)
+
+
+def _quote(a: str) -> str:
+    import shlex
+
+    return shlex.quote(a)

@@ -1,0 +1,144 @@
+"""encode/decode end to end through the real CLI, the shipped model and ONNX Runtime."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from brdfz.brdf import merl_geometric_mask
+from brdfz.cli.main import cli
+from brdfz.formats.merl import FILE_BYTES, merl_bytes, read_merl
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    from brdfz.corpus.analytic import materialize_analytic
+
+    d = tmp_path_factory.mktemp("codec")
+    materialize_analytic(str(d), names=["ggx-red-plastic", "lambert-terracotta"])
+    return d
+
+
+def run(*args, input=None):
+    return CliRunner().invoke(cli, [str(a) for a in args], input=input, catch_exceptions=False)
+
+
+def brdfz(*args, input=None):
+    """The installed entry point in a subprocess: exit codes and stderr exactly as users see them."""
+    return subprocess.run([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], input=input,
+                          capture_output=True, timeout=600)
+
+
+def log_rmse(a, b):
+    m = merl_geometric_mask()
+    return float(np.sqrt(np.mean((np.log1p(a.rgb[m]) - np.log1p(b.rgb[m])) ** 2)))
+
+
+@pytest.fixture(scope="module")
+def encoded(work):
+    src = work / "ggx-red-plastic.binary"
+    r = brdfz("encode", src, "--json")
+    assert r.returncode == 0, r.stderr.decode()
+    return work / "ggx-red-plastic.brdfz"
+
+
+def test_encode_keeps_input_and_writes_a_small_archive(work, encoded):
+    assert (work / "ggx-red-plastic.binary").exists()
+    assert 60 < encoded.stat().st_size < 400
+    r = run("info", encoded, "--json")
+    assert r.exit_code == 0 and '"latent"' in r.output
+
+
+def test_decode_reproduces_the_table(work, encoded, tmp_path):
+    out = tmp_path / "dec.binary"
+    r = brdfz("decode", encoded, "-o", out)
+    assert r.returncode == 0, r.stderr.decode()
+    assert out.stat().st_size == FILE_BYTES
+    dec, ref = read_merl(str(out)), read_merl(str(work / "ggx-red-plastic.binary"))
+    assert np.array_equal(dec.valid, merl_geometric_mask())
+    assert np.all(dec.stored[~dec.valid] == -1.0)
+    assert log_rmse(dec, ref) < 0.25
+
+
+def test_encoding_is_deterministic(work, encoded, tmp_path):
+    again = tmp_path / "again.brdfz"
+    assert brdfz("encode", work / "ggx-red-plastic.binary", "-o", again).returncode == 0
+    assert again.read_bytes() == encoded.read_bytes()
+
+
+def test_stdin_to_stdout(work, encoded):
+    data = (work / "ggx-red-plastic.binary").read_bytes()
+    r = brdfz("encode", "-", "--name", "ggx-red-plastic", input=data)
+    assert r.returncode == 0, r.stderr.decode()
+    from brdfz.archive import Archive, read_archive
+
+    piped = Archive.from_bytes(r.stdout).entries[0]
+    from_file = read_archive(str(encoded)).entries[0]
+    assert piped.name == from_file.name and np.array_equal(piped.z, from_file.z)
+
+
+def test_never_overwrites_without_force(work, encoded):
+    before = encoded.read_bytes()
+    r = brdfz("encode", work / "ggx-red-plastic.binary")
+    assert r.returncode == 1
+    assert b"already exists" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert encoded.read_bytes() == before
+
+
+@pytest.mark.parametrize("damage", ["truncate", "nan", "dims"])
+def test_bad_input_one_line_error_no_output(tmp_path, damage, analytic_tables):
+    data = bytearray(merl_bytes(analytic_tables["lambert-white"]))
+    if damage == "truncate":
+        data = data[:1000]
+    elif damage == "nan":
+        data[12 + 800:12 + 808] = np.array([np.nan], "<f8").tobytes()
+    else:
+        data[0:4] = np.array([91], "<i4").tobytes()
+    bad = tmp_path / "bad.binary"
+    bad.write_bytes(bytes(data))
+    r = brdfz("encode", bad)
+    err = r.stderr.decode().strip()
+    assert r.returncode == 1 and len(err.splitlines()) == 1 and "bad.binary" in err
+    assert "Traceback" not in err
+    assert sorted(os.listdir(tmp_path)) == ["bad.binary"]
+
+
+def test_wrong_model_hash_is_a_clean_error(tmp_path):
+    from brdfz.archive import Archive, LatentEntry, write_archive
+
+    p = tmp_path / "alien.brdfz"
+    write_archive(Archive([LatentEntry("x", np.zeros(7, np.float32), b"\1" * 32, "other-model", {})]), str(p))
+    r = brdfz("decode", p)
+    assert r.returncode == 1 and b"other-model" in r.stderr
+    assert not (tmp_path / "alien.binary").exists()
+
+
+def test_library_embedded_model_and_formats(work, tmp_path):
+    lib = tmp_path / "lib.brdfz"
+    r = brdfz("encode", work / "ggx-red-plastic.binary", work / "lambert-terracotta.binary", "-o", lib,
+              "--embed-model", "--no-refine")
+    assert r.returncode == 0, r.stderr.decode()
+    names = run("ls", lib).output.split()
+    assert "ggx-red-plastic" in names and "lambert-terracotta" in names
+    r = brdfz("decode", lib)
+    assert r.returncode == 1 and b"--all" in r.stderr
+    r = brdfz("decode", lib, "--all", "-o", tmp_path / "tables", "--format", "npy")
+    assert r.returncode == 0, r.stderr.decode()
+    arr = np.load(tmp_path / "tables" / "lambert-terracotta.npy")
+    assert arr.shape == (90, 90, 180, 3) and np.isnan(arr[~merl_geometric_mask()]).all()
+    # the embedded decoder is the shipped one: it decodes the same table
+    r = brdfz("decode", lib, "-e", "lambert-terracotta", "-o", tmp_path / "t.exr", "--format", "exr")
+    assert r.returncode == 0 and (tmp_path / "t.exr").stat().st_size > 1000
+
+
+def test_sparse_input_still_encodes(work, tmp_path):
+    out = tmp_path / "sparse.brdfz"
+    r = brdfz("encode", work / "lambert-terracotta.binary", "--fraction", "0.01", "-o", out)
+    assert r.returncode == 0, r.stderr.decode()
+    from brdfz.archive import read_archive
+
+    e = read_archive(str(out)).entries[0]
+    assert e.metadata["extra"]["observations"] < 0.011 * merl_geometric_mask().sum()

@@ -1,0 +1,191 @@
+"""mainNets without torch: numpy backprop, fine-tuning, quantization, ONNX Runtime decode."""
+
+import os
+
+import numpy as np
+import pytest
+
+from brdfz.archive import MainnetEntry, entry_size
+from brdfz.archive.mainnet import encode_weights
+from brdfz.corpus.analytic import ANALYTIC_MATERIALS
+from brdfz.features import angle_features, map_values
+from brdfz.geometry import cos_terms
+from brdfz.runtime import mainnet as M
+from brdfz.runtime.model import merl_grid_features, table_from_mapped
+
+
+def analytic_points(name: str, n: int, seed: int = 0):
+    """(x, y) of an analytic material at n random MERL bin centres above the horizon."""
+    x = merl_grid_features()
+    idx = np.random.default_rng(seed).choice(x.shape[0], n, replace=False)
+    xs = x[idx]
+    th, td = xs[:, 0].astype(np.float64) ** 2 * (np.pi / 2), xs[:, 1].astype(np.float64) * (np.pi / 2)
+    pd = np.mod(np.arctan2(xs[:, 2], xs[:, 3]) / 2, np.pi)
+    return xs, map_values(ANALYTIC_MATERIALS[name](th, td, pd))
+
+
+def random_layers(widths, seed, dtype=np.float32):
+    rng = np.random.default_rng(seed)
+    return [(rng.normal(0, np.sqrt(2 / a), (a, b)).astype(dtype), rng.normal(0.1, 0.1, b).astype(dtype))
+            for a, b in zip(widths[:-1], widths[1:])]
+
+
+def test_default_widths_are_the_papers():
+    assert M.DEFAULT_WIDTHS == (4, 16, 32, 32, 16, 3)
+    assert M.param_count(M.DEFAULT_WIDTHS) == 2259
+
+
+def test_flat_order_is_the_storage_order():
+    layers = random_layers(M.DEFAULT_WIDTHS, 0)
+    flat = M.flatten_layers(layers)
+    assert np.array_equal(flat, np.frombuffer(encode_weights(layers, "float32"), "<f4"))
+    back = M.unflatten_params(flat[None], M.DEFAULT_WIDTHS)
+    assert all(np.array_equal(W, W2) and np.array_equal(b, b2) for (W, b), (W2, b2) in zip(layers, back))
+    with pytest.raises(Exception, match="parameters"):
+        M.unflatten_params(flat[:-1], M.DEFAULT_WIDTHS)
+
+
+def test_gradient_matches_finite_differences(rng):
+    widths = (4, 5, 6, 3)
+    layers = random_layers(widths, 1, np.float64)
+    x = rng.random((40, 4))
+    y = rng.random((40, 3))
+    w = rng.random(40) + 0.1
+    loss, grads = M.loss_and_grads(layers, x, y, w)
+    eps = 1e-6
+    for li, (W, b) in enumerate(layers):
+        for t, g in ((W, grads[li][0]), (b, grads[li][1])):
+            num = np.zeros_like(t)
+            for i in np.ndindex(t.shape):
+                old = t[i]
+                t[i] = old + eps
+                lp = M.loss_and_grads(layers, x, y, w)[0]
+                t[i] = old - eps
+                lm = M.loss_and_grads(layers, x, y, w)[0]
+                t[i] = old
+                num[i] = (lp - lm) / (2 * eps)
+            np.testing.assert_allclose(g, num, rtol=1e-5, atol=1e-9)
+    pred = M.mainnet_eval_numpy(layers, x)
+    assert loss == pytest.approx(np.sum(w[:, None] * (pred - y) ** 2) / (3 * w.sum()))
+
+
+def test_gradient_matches_torch(rng):
+    torch = pytest.importorskip("torch")
+    layers = random_layers(M.DEFAULT_WIDTHS, 2)
+    x = rng.random((500, 4)).astype(np.float32)
+    y = rng.random((500, 3)).astype(np.float32) * 3
+    w = (rng.random(500) + 0.5).astype(np.float32)
+    loss, grads = M.loss_and_grads(layers, x, y, w)
+    ts = [torch.tensor(t, requires_grad=True) for W, b in layers for t in (W, b)]
+    h = torch.from_numpy(x)
+    for i in range(len(layers)):
+        h = torch.relu(h @ ts[2 * i] + ts[2 * i + 1])
+    wt = torch.from_numpy(w)
+    tl = (wt[:, None] * (h - torch.from_numpy(y)) ** 2).sum() / (3 * wt.sum())
+    tl.backward()
+    assert loss == pytest.approx(float(tl.detach()), rel=1e-5)
+    for (gW, gb), tW, tb in zip(grads, ts[0::2], ts[1::2]):
+        np.testing.assert_allclose(gW, tW.grad.numpy(), rtol=1e-4, atol=1e-6)
+        np.testing.assert_allclose(gb, tb.grad.numpy(), rtol=1e-4, atol=1e-6)
+
+
+def test_finetune_reduces_the_error_numpy():
+    x, y = analytic_points("ggx-red-plastic", 6000)
+    start = M.init_layers(seed=0, y_mean=y.mean(0))
+    before = M.mapped_rmse(start, x, y)
+    tuned, hist = M.finetune_layers(start, x, y, 80, batch=2048, backend="numpy")
+    assert len(hist) == 80 and hist[-1] < 0.5 * hist[0]
+    assert M.mapped_rmse(tuned, x, y) < 0.5 * before
+    again, _ = M.finetune_layers(start, x, y, 80, batch=2048, backend="numpy")
+    assert M.flatten_layers(again).tobytes() == M.flatten_layers(tuned).tobytes()  # deterministic
+
+
+def test_backends_agree():
+    pytest.importorskip("torch")
+    x, y = analytic_points("beckmann-gray-rough", 3000, seed=1)
+    start = M.init_layers(seed=3, y_mean=y.mean(0))
+    a, ha = M.finetune_layers(start, x, y, 25, batch=1024, backend="numpy", qat_dtype="float16")
+    b, hb = M.finetune_layers(start, x, y, 25, batch=1024, backend="torch", qat_dtype="float16")
+    np.testing.assert_allclose(ha, hb, rtol=2e-3)
+    np.testing.assert_allclose(M.flatten_layers(a), M.flatten_layers(b), atol=2e-3)
+
+
+@pytest.mark.parametrize("dtype", ["float16", "int8"])
+def test_quantization_is_what_the_archive_stores(dtype):
+    layers = random_layers(M.DEFAULT_WIDTHS, 4)
+    q = M.quantize_layers(layers, dtype)
+    entry = MainnetEntry("q", q, dtype)
+    for (W, b), (W2, b2) in zip(q, entry.stored_layers()):
+        assert np.array_equal(W, W2) and np.array_equal(b, b2)
+    assert entry_size(entry) <= {"float16": 4500, "int8": 2400}[dtype]
+
+
+def test_onnx_equals_numpy():
+    x = merl_grid_features()[::7]
+    for widths in [(4, 3), (4, 16, 32, 32, 16, 3), (4,) + (8,) * 7 + (3,)]:
+        layers = random_layers(widths, len(widths))
+        a = M.mainnet_eval_onnx(layers, x)
+        b = M.mainnet_eval_numpy(layers, x)
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6 * float(np.abs(b).max()))
+
+
+def test_decode_table_equals_numpy_evaluation():
+    layers = random_layers(M.DEFAULT_WIDTHS, 5)
+    table = M.decode_mainnet_table(layers, name="t")
+    ref = table_from_mapped(M.mainnet_eval_numpy(layers, merl_grid_features()))
+    assert table.name == "t"
+    assert np.array_equal(table.valid, ref.valid)
+    v = ref.valid
+    np.testing.assert_allclose(table.stored[v], ref.stored[v], rtol=1e-5)
+    one = M.decode_mainnet_table(layers, threads=1)  # the thread count does not change the result
+    assert np.array_equal(one.stored, table.stored)
+
+
+def test_table_from_mapped_fast_is_bit_identical(rng):
+    y = (rng.random((merl_grid_features().shape[0], 3)) * 6).astype(np.float32)
+    y[:10] = -1.0
+    y[10] = 40.0  # overflows to inf: the entry becomes missing, as in table_from_mapped
+    a = M.table_from_mapped_fast(y)
+    with np.errstate(over="ignore"):
+        b = table_from_mapped(y)
+    assert np.array_equal(a.stored, b.stored)
+
+
+def test_render_weight_matches_cos_terms(rng):
+    th, td, pd = rng.random(500) * np.pi / 2, rng.random(500) * np.pi / 2, rng.random(500) * np.pi
+    ci, co = cos_terms(th, td, pd)
+    w = M.render_weight(angle_features(th, td, pd))
+    np.testing.assert_allclose(w, M.WEIGHT_FLOOR + np.clip(ci * co, 0, 1), atol=1e-5)
+
+
+def test_uniform_features_are_above_the_horizon(rng):
+    x = M.uniform_features(rng, 1000)
+    assert x.shape == (1000, 4)
+    th, td = x[:, 0].astype(np.float64) ** 2 * np.pi / 2, x[:, 1].astype(np.float64) * np.pi / 2
+    pd = np.arctan2(x[:, 2], x[:, 3]) / 2
+    ci, co = cos_terms(th, td, pd)
+    assert np.all(ci > -1e-6) and np.all(co > -1e-6)
+
+
+def test_shipped_graphs_are_generated(tmp_path):
+    pytest.importorskip("onnx")
+    from brdfz.models.mainnet_graphs import MAX_SHIPPED_LAYERS, generate, graph_path
+
+    for p in generate(str(tmp_path)):
+        n = int(os.path.basename(p)[len("mainnet_"):-len(".onnx")])
+        with open(p, "rb") as f, open(graph_path(n), "rb") as g:
+            assert f.read() == g.read(), f"regenerate brdfz/models/mainnet_graphs ({p})"
+    assert os.path.isfile(graph_path(MAX_SHIPPED_LAYERS))
+
+
+class _Settings:
+    finetune_steps, mainnet_dtype, seed = 40, "float16", 0
+
+
+def test_unusable_hypernet_output_falls_back_to_a_generic_start(monkeypatch):
+    x, y = analytic_points("ggx-gold", 4000, seed=2)
+    wild = [(W * 1e6, b * 1e6) for W, b in random_layers(M.DEFAULT_WIDTHS, 6)]  # float16 overflows
+    monkeypatch.setattr(M, "hypernet_layers", lambda runtime, z: wild)
+    layers, info = M.mainnet_from_latent(None, np.zeros(7, np.float32), x, y, _Settings())
+    assert info["finetune_from_hypernet"] == 0 and "hypernet_mapped_rmse" not in info
+    assert np.all(np.isfinite(M.flatten_layers(layers))) and info["mainnet_mapped_rmse"] < 1.0
