@@ -42,11 +42,16 @@ def main():
     ap.add_argument("--fractions", default="1,0.1,0.01")
     ap.add_argument("--envmap", default=None, help="EXR for rendering PSNR (default: embedded environment)")
     ap.add_argument("--out", default="benchmarks/results/speed_sparsity.json")
+    ap.add_argument("--no-mainnet", action="store_true", help="skip the mainnet timings")
     args = ap.parse_args()
     from brdfz.bench.envmap import default_envmap, load_envmap
-    from brdfz.bench.render import render_sphere, psnr
+    from brdfz.bench.render import LitSphere, psnr
 
-    env = load_envmap(args.envmap) if args.envmap else default_envmap()
+    env = LitSphere(load_envmap(args.envmap) if args.envmap else default_envmap())
+
+    def render_sphere(table, lit):
+        return lit.render(table)
+
     rt = NPRuntime()
     rows = []
     for name, path in reference_tables(args.materials):
@@ -70,7 +75,7 @@ def main():
                 res = encode_observations(obs, rt, EncodeSettings(refine=refine, fraction=frac))
                 img = render_sphere(decode_entry(res.entry, runtime=rt), env)
                 row[f"psnr_f{frac:g}_{'refined' if refine else 'plain'}"] = psnr(ref_img, img)
-        if rt.has("hypernet"):
+        if rt.has("hypernet") and not args.no_mainnet:
             t = time.perf_counter()
             mn = encode_observations(obs, rt, EncodeSettings(mode="mainnet"))
             row["encode_s_mainnet"] = time.perf_counter() - t

@@ -8,8 +8,26 @@ from brdfz.bench.envmap import default_envmap
 from brdfz.bench.methods import (METHODS, BenchContext, Encoded, Method, MethodUnavailable, build_method,
                                  expand_method_names, register_method)
 from brdfz.bench.render import LitSphere, psnr, table_rmse
-from brdfz.corpus.analytic import analytic_table
 from brdfz.errors import BrdfzError
+
+
+def _table(name):
+    """Each analytic material tabulated once per test session (shared by the bench test modules)."""
+    import brdfz.corpus.analytic as an
+
+    memo = an.__dict__.setdefault("_bench_test_memo", {})
+    original = an.__dict__.setdefault("_bench_test_original", an.analytic_table)
+    if name not in memo:
+        memo[name] = original(name)
+    return memo[name]
+
+
+@pytest.fixture(autouse=True)
+def _shared_analytic_tables(monkeypatch):
+    import brdfz.corpus.analytic as an
+
+    an.__dict__.setdefault("_bench_test_original", an.analytic_table)
+    monkeypatch.setattr(an, "analytic_table", _table)
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +37,7 @@ def scene():
 
 @pytest.fixture(scope="module")
 def red_plastic():
-    return analytic_table("ggx-red-plastic")
+    return _table("ggx-red-plastic")
 
 
 def _psnr(scene, ref, rec):
@@ -49,7 +67,7 @@ def test_npf_fit_is_deterministic(red_plastic):
 
 def test_pca_improves_with_k_on_a_held_out_material(scene, red_plastic):
     train = ["lambert-terracotta", "ggx-blue-gloss", "ggx-gold", "beckmann-gray-rough", "ggx-aluminium-brushed"]
-    basis = pca.fit_basis([analytic_table(n) for n in train])
+    basis = pca.fit_basis([_table(n) for n in train])
     assert basis.training == train and basis.kmax == 10
     comps = basis.components.astype(np.float64)
     assert np.allclose(comps @ comps.T, np.eye(basis.kmax), atol=1e-4)  # orthonormal
@@ -77,9 +95,11 @@ def test_pca_method_storage_and_leave_one_out(monkeypatch, tmp_path):
     # the leave-one-out training set never contains the material itself
     key, basis = m.trainer.basis_for("ggx-gold")
     assert "ggx-gold" not in basis.training and len(basis.training) == 7
-    assert (tmp_path / "bench" / f"pca-{key}.npz").is_file()  # cached for the next run
-    again = pca.PcaBasis.load(str(tmp_path / "bench" / f"pca-{key}.npz"))
-    assert np.array_equal(again.components, basis.components)
+    assert m.trainer.basis_for("ggx-gold")[1] is basis  # fitted once per run
+    path = tmp_path / "basis.npz"
+    basis.save(str(path))  # the cache format (used for the reference-split basis)
+    again = pca.PcaBasis.load(str(path))
+    assert np.array_equal(again.components, basis.components) and again.training == basis.training
 
 
 def test_registry_expands_skips_and_registers():
@@ -89,8 +109,16 @@ def test_registry_expands_skips_and_registers():
     assert expand_method_names(["npf,pca-k4", "npf"], ctx) == ["npf", "pca-k4"]
     with pytest.raises(BrdfzError):
         expand_method_names(["nope"], ctx)
-    with pytest.raises(MethodUnavailable):
-        build_method("brdfz-latent", ctx)
+
+    def unavailable(ctx):
+        raise MethodUnavailable("no weights here")
+
+    register_method("unavailable-test", unavailable, default=False)
+    try:
+        with pytest.raises(MethodUnavailable):
+            build_method("unavailable-test", ctx)
+    finally:
+        METHODS.pop("unavailable-test")
 
     class Identity(Method):
         name = "identity-test"

@@ -9,6 +9,42 @@ import pytest
 from brdfz.cli.main import main
 
 
+def _table(name):
+    """Each analytic material tabulated once per test session (shared by the bench test modules)."""
+    import brdfz.corpus.analytic as an
+
+    memo = an.__dict__.setdefault("_bench_test_memo", {})
+    original = an.__dict__.setdefault("_bench_test_original", an.analytic_table)
+    if name not in memo:
+        memo[name] = original(name)
+    return memo[name]
+
+
+@pytest.fixture(autouse=True)
+def _shared_analytic_tables(monkeypatch):
+    import brdfz.corpus.analytic as an
+
+    an.__dict__.setdefault("_bench_test_original", an.analytic_table)
+    monkeypatch.setattr(an, "analytic_table", _table)
+
+
+@pytest.fixture(autouse=True)
+def _reset_click_help_cache():
+    """click >= 8.1.8 caches each command's help option with the names of the first context that
+    built it (-h/--help when run through ``main``); reset it so that help rendered later in the
+    same process (the README's CLI reference test) does not depend on these tests having run."""
+    yield
+    from brdfz.cli.main import cli
+
+    def walk(cmd):
+        if hasattr(cmd, "_help_option"):
+            cmd._help_option = None
+        for sub in getattr(cmd, "commands", {}).values():
+            walk(sub)
+
+    walk(cli)
+
+
 def run(argv, capsys):
     with pytest.raises(SystemExit) as e:
         main(argv)
@@ -19,10 +55,22 @@ def run(argv, capsys):
 FAST = ["--resolution", "40", "--lights", "64"]
 
 
-def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, capsys, monkeypatch):
+@pytest.fixture
+def unavailable_method():
+    from brdfz.bench.methods import METHODS, MethodUnavailable, register_method
+
+    def factory(ctx):
+        raise MethodUnavailable("needs weights that are not here")
+
+    register_method("unavailable-test", factory, default=False)
+    yield "unavailable-test"
+    METHODS.pop("unavailable-test")
+
+
+def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, capsys, monkeypatch, unavailable_method):
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     j, md = tmp_path / "r.json", tmp_path / "r.md"
-    code, out, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf,pca-k2,paper-np,brdfz-latent",
+    code, out, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf,pca-k2,paper-np,unavailable-test",
                           "--pca-train", "analytic", "--reference", str(tmp_path / "absent.npz"),
                           "--json", str(j), "--markdown", str(md)] + FAST, capsys)
     assert code == 0, err
@@ -34,13 +82,13 @@ def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, capsys, monke
     assert by["npf"]["bytes"] == 3264 and by["npf"]["psnr"]["default"] > 50
     assert by["pca-k2"]["bytes"] == 24 and by["pca-k2"]["shared_bytes"] > 4 * 1_000_000 * 4
     assert by["npf"]["encode_s"] >= 0 and by["npf"]["decode_s"] >= 0 and by["npf"]["table_rmse"] < 0.05
-    assert {s["name"] for s in report["skipped"]} == {"paper-np", "brdfz-latent"}
+    assert {s["name"] for s in report["skipped"]} == {"paper-np", "unavailable-test"}
     assert any("leaving out" in n for n in report["notes"])
     assert report["protocol"]["resolution"] == 40 and report["protocol"]["envmaps"][0]["name"] == "default"
     text = md.read_text()
     assert "| method | bytes/BRDF |" in text and "ggx-red-plastic" in text and "Command:" in text
     assert "MEAN (1)" in out and "PSNR default" in out
-    assert "skipped paper-np" in out and "skipped brdfz-latent" in out
+    assert "skipped paper-np" in out and "skipped unavailable-test: needs weights" in out
     # outputs exist: refused without -f, before any work
     code, _, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf", "--json", str(j)], capsys)
     assert code == 1 and "already exists" in err
@@ -107,12 +155,11 @@ def test_folder_input_ignores_stray_files_and_writes_images(tmp_path, capsys, mo
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     from brdfz.bench.exr import read_exr
     from brdfz.bench.png import read_png_size
-    from brdfz.corpus.analytic import analytic_table
     from brdfz.formats.merl import write_merl
 
     data = tmp_path / "data"
     data.mkdir()
-    write_merl(analytic_table("lambert-terracotta"), str(data / "terracotta.binary"))
+    write_merl(_table("lambert-terracotta"), str(data / "terracotta.binary"))
     (data / "README.txt").write_text("not a BRDF")
     env = tmp_path / "env.exr"
     from brdfz.bench.envmap import default_envmap

@@ -13,15 +13,33 @@ from brdfz.bench.png import png_bytes, read_png_size
 from brdfz.bench.render import (CAMERA_RIGHT, CAMERA_UP, LitSphere, Sphere, lookup_values, mirror_image, psnr,
                                 table_rmse)
 from brdfz.brdf import MerlTable
-from brdfz.corpus.analytic import analytic_table
 from brdfz.errors import BrdfzError, FormatError
 
 RES, LIGHTS = 64, 128
 
 
+def _table(name):
+    """Each analytic material tabulated once per test session (shared by the bench test modules)."""
+    import brdfz.corpus.analytic as an
+
+    memo = an.__dict__.setdefault("_bench_test_memo", {})
+    original = an.__dict__.setdefault("_bench_test_original", an.analytic_table)
+    if name not in memo:
+        memo[name] = original(name)
+    return memo[name]
+
+
+@pytest.fixture(autouse=True)
+def _shared_analytic_tables(monkeypatch):
+    import brdfz.corpus.analytic as an
+
+    an.__dict__.setdefault("_bench_test_original", an.analytic_table)
+    monkeypatch.setattr(an, "analytic_table", _table)
+
+
 @pytest.fixture(scope="module")
 def glossy():
-    return analytic_table("ggx-red-plastic")
+    return _table("ggx-red-plastic")
 
 
 @pytest.fixture(scope="module")

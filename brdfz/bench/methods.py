@@ -31,8 +31,8 @@ Adding a method (e.g. ``brdfz-latent``)::
 
     register_method("brdfz-latent", Latent)
 
-and list the defining module in ``METHOD_MODULES`` below (``brdfz/bench/ours.py`` holds the
-placeholders for ``brdfz-latent`` and ``brdfz-mainnet``). A factory may take no argument, the
+and list the defining module in ``METHOD_MODULES`` below (``brdfz/bench/ours.py`` registers
+``brdfz-latent`` and ``brdfz-mainnet`` this way). A factory may take no argument, the
 :class:`BenchContext`, or the context and the concrete name (for parameterized families such as
 ``pca-k3``). Raising :class:`MethodUnavailable` from the factory (or from ``fit``) skips the method
 with a note instead of failing the run.

@@ -20,7 +20,8 @@ Storage: 3k float32 per BRDF; shared, counted once: k components + median + mean
 
 Training data: the cached reference training tables (``training_reference_names``), whatever part
 of them is present; without any, the embedded analytic materials, leaving out the material being
-encoded when it is one of them. Fitted bases are cached as .npz in the git-ignored cache folder.
+encoded when it is one of them. The basis fitted on the reference split is cached as .npz in the
+git-ignored cache folder (``.cache/brdfz/bench``); the small analytic bases are refitted in memory.
 """
 
 from __future__ import annotations
@@ -256,8 +257,11 @@ class PcaTrainer:
 
         return os.path.join(cache_dir("bench"), f"pca-{key}.npz")
 
-    def _cached(self, key, build):
+    def _cached(self, key, build, persist: bool = True):
         if key in self._bases:
+            return self._bases[key]
+        if not persist:
+            self._bases[key] = build()
             return self._bases[key]
         path = self._cache_path(key)
         basis = None
@@ -298,7 +302,7 @@ class PcaTrainer:
             cols = [self._analytic_columns(n) for n in train]
             return fit_basis_from_columns(np.concatenate(cols, axis=1), train)
 
-        return key, self._cached(key, build)
+        return key, self._cached(key, build, persist=False)  # cheap to refit: kept in memory only
 
     def _analytic_columns(self, name):
         if name not in self._analytic_cols:

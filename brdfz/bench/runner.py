@@ -47,6 +47,8 @@ class Material:
         table.name = self.name
         table.meta["source"] = self.source
         table.meta["epfl"] = self.epfl
+        if self.path:
+            table.meta["path"] = self.path  # methods that encode from native samples (RGL) read it
         return table
 
 

@@ -16,7 +16,11 @@ END = "<!-- cli-reference: end -->"
 
 
 def _help(cmd: click.Command, path: list[str]) -> str:
-    ctx = click.Context(cmd, info_name=" ".join(path), terminal_width=100, max_content_width=100)
+    from .main import cli
+
+    # The root group's context settings (-h as well as --help), whatever contexts ran before.
+    ctx = click.Context(cmd, info_name=" ".join(path), terminal_width=100, max_content_width=100,
+                        **cli.context_settings)
     return cmd.get_help(ctx)
 
 

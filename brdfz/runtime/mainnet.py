@@ -63,6 +63,8 @@ WEIGHT_FLOOR = 0.05  # render_weight: w = WEIGHT_FLOOR + cos_i cos_o (not the de
 # the mainNet did not overfit, and the prior cost 3-13 dB of rendering PSNR with the dev decoder.
 PRIOR_POINTS = 0
 PRIOR_WEIGHT = 0.1  # loss weight of one pseudo-observation relative to one observation
+FALLBACK_PRIOR_POINTS = 16384  # prior points when the plain fit extrapolates wildly (see below)
+EXTRAPOLATION_MARGIN = 1.0  # mapped units above the largest observed value (~100x in f_r near 1e3)
 DECODE_CHUNK = 1 << 15
 ADAM_BETAS = (0.9, 0.999)
 ADAM_EPS = 1e-8
@@ -508,14 +510,34 @@ def mainnet_from_latent(runtime, z, x, y, settings):
     init_q = _stored_or_none(init, dtype)
     info = {"hypernet_mapped_rmse": _rmse_or_inf(init_q, xe, ye)}
     tr = _subset(x.shape[0], FINETUNE_POINTS, seed, 1)
-    xt, yt, wt = x[tr], y[tr], np.ones(tr.size, np.float32)
-    if tr.size < FINETUNE_POINTS and steps > 0 and PRIOR_POINTS > 0:
-        # Sparse input: the decoder's prediction elsewhere keeps the small net from overfitting
-        # the few observations (a weak prior: PRIOR_WEIGHT per point).
-        xp = uniform_features(np.random.default_rng([seed, 3]), PRIOR_POINTS)
+    layers, info = _finetune(runtime, z, init, x[tr], y[tr], xe, ye, steps, seed, dtype, info,
+                             PRIOR_POINTS if tr.size < FINETUNE_POINTS else 0)
+    if steps > 0 and _extrapolates_wildly(layers, y):
+        # Observations that leave parts of the domain uncovered (an RGL file's adaptive pattern)
+        # can let the ReLU net grow without bound there; anchor those parts to the decoder.
+        layers, info = _finetune(runtime, z, init, x[tr], y[tr], xe, ye, steps, seed, dtype, info,
+                                 FALLBACK_PRIOR_POINTS)
+        info["prior_points"] = FALLBACK_PRIOR_POINTS
+    return layers, {k: float(f"{v:.5g}") for k, v in info.items() if np.isfinite(v)}
+
+
+def _extrapolates_wildly(layers, y_obs) -> bool:
+    """True when the net predicts, somewhere on the MERL grid, far above anything observed."""
+    from .model import merl_grid_features
+
+    yg = mainnet_eval_numpy(layers, merl_grid_features())
+    return not np.all(np.isfinite(yg)) or float(yg.max()) > float(np.max(y_obs)) + EXTRAPOLATION_MARGIN
+
+
+def _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_points):
+    info = dict(info)
+    wt = np.ones(xt.shape[0], np.float32)
+    if steps > 0 and prior_points > 0:
+        # The decoder's prediction where observations are missing: a weak prior (PRIOR_WEIGHT per point).
+        xp = uniform_features(np.random.default_rng([seed, 3]), prior_points)
         yp = np.asarray(runtime.decode_mapped(xp, np.asarray(z, np.float32)), np.float32)
         xt, yt = np.concatenate([xt, xp]), np.concatenate([yt, yp])
-        wt = np.concatenate([wt, np.full(PRIOR_POINTS, PRIOR_WEIGHT, np.float32)])
+        wt = np.concatenate([wt, np.full(prior_points, PRIOR_WEIGHT, np.float32)])
     start = init
     generic = init_layers(widths_of(init), seed, y_mean=yt.mean(0))
     if steps > 0 and _weighted_mse(generic, xt, yt, wt) < _weighted_mse(init, xt, yt, wt):
@@ -526,14 +548,14 @@ def mainnet_from_latent(runtime, z, x, y, settings):
     err = _rmse_or_inf(tuned_q, xe, ye)
     layers = tuned_q
     if not err <= info["hypernet_mapped_rmse"]:  # never store something worse than the start
-        layers, err = init_q, info["hypernet_mapped_rmse"]
+        layers, err = _stored_or_none(init, dtype), info["hypernet_mapped_rmse"]
     if layers is None:
         raise BrdfzError(f"the mainNet has weights that {dtype} cannot store (the hyperNet output is "
                          "unusable and fine-tuning did not recover): try more --finetune-steps")
     info["mainnet_mapped_rmse"] = err
     # Metadata: finite numbers only, 5 significant digits (the entry stays small; no timings, so
     # that the same input and seed give the same archive bytes).
-    return layers, {k: float(f"{v:.5g}") for k, v in info.items() if np.isfinite(v)}
+    return layers, info
 
 
 def _stored_or_none(layers, dtype):
