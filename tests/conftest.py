@@ -3,6 +3,8 @@ import os
 import numpy as np
 import pytest
 
+from brdfz.corpus.analytic import analytic_table as _tabulate_analytic  # before any monkeypatching
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHARED = os.environ.get("BRDFZ_SHARED") or os.path.join(REPO, "..", "shared")
 
@@ -33,3 +35,21 @@ def analytic_tables():
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+_ANALYTIC_MEMO: dict = {}
+
+
+def cached_analytic_table(name):
+    """An analytic table tabulated once per session (for tests that only read it)."""
+    if name not in _ANALYTIC_MEMO:
+        _ANALYTIC_MEMO[name] = _tabulate_analytic(name)
+    return _ANALYTIC_MEMO[name]
+
+
+@pytest.fixture
+def memoized_analytic_tables(monkeypatch):
+    """Code under test that calls analytic_table() gets the session's cached tables."""
+    import brdfz.corpus.analytic as an
+
+    monkeypatch.setattr(an, "analytic_table", cached_analytic_table)

@@ -9,23 +9,9 @@ import pytest
 from brdfz.cli.main import main
 
 
-def _table(name):
-    """Each analytic material tabulated once per test session (shared by the bench test modules)."""
-    import brdfz.corpus.analytic as an
+from conftest import cached_analytic_table as _table  # noqa: E402
 
-    memo = an.__dict__.setdefault("_bench_test_memo", {})
-    original = an.__dict__.setdefault("_bench_test_original", an.analytic_table)
-    if name not in memo:
-        memo[name] = original(name)
-    return memo[name]
-
-
-@pytest.fixture(autouse=True)
-def _shared_analytic_tables(monkeypatch):
-    import brdfz.corpus.analytic as an
-
-    an.__dict__.setdefault("_bench_test_original", an.analytic_table)
-    monkeypatch.setattr(an, "analytic_table", _table)
+pytestmark = pytest.mark.usefixtures("memoized_analytic_tables")
 
 
 @pytest.fixture(autouse=True)
