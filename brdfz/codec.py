@@ -76,7 +76,8 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
     }
     entry_name = name or obs.name or "brdf"
     if settings.mode == "latent":
-        entry = LatentEntry(entry_name, np.asarray(z, np.float32), runtime.sha256, runtime.name, metadata)
+        entry = LatentEntry(entry_name, np.asarray(z, np.float32), runtime.sha256, runtime.name,
+                            _rounded_errors(metadata))
     elif settings.mode == "mainnet":
         from .runtime.mainnet import mainnet_from_latent
 
@@ -89,12 +90,19 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         metadata["errors"] = {k: v for k, v in metadata["errors"].items() if k.endswith("mapped_rmse")}
         from .archive import MainnetEntry
 
-        entry = MainnetEntry(entry_name, layers, settings.mainnet_dtype, metadata)
+        entry = MainnetEntry(entry_name, layers, settings.mainnet_dtype, _rounded_errors(metadata))
     else:
         raise BrdfzError(f"unknown mode {settings.mode!r} (latent or mainnet)")
-    metadata["errors"] = {k: float(f"{v:.4g}") for k, v in metadata["errors"].items()}
     seconds["total"] = time.perf_counter() - t0
     return EncodeResult(entry, seconds, int(x.shape[0]))
+
+
+def _rounded_errors(metadata: dict) -> dict:
+    """Error estimates to 4 significant digits: informative, and a few bytes instead of 18 digits.
+
+    Applied before the entry is built because entries keep their own copy of the metadata.
+    """
+    return dict(metadata, errors={k: float(f"{v:.4g}") for k, v in metadata["errors"].items()})
 
 
 def decode_entry(entry, archive=None, runtime: NPRuntime | None = None, progress=None) -> MerlTable:
