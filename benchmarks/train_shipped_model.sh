@@ -26,8 +26,19 @@ for n in "$@"; do
 done
 ln -s "$(realpath "$SHARED"/data/rgl)"/*.bsdf $CACHE/train-set/
 
-# 3. Train (bf16 autocast on the CPU), export to ONNX.
+# 3. Train (bf16 autocast on the CPU) in two stages, export to ONNX. Stage 1 is the v1 model of
+#    2026-12-14 (7,000 steps, 35 min); stage 2 goes on from its exported weights with a fresh
+#    optimizer and a second cosine schedule (2026-12-15). Together about 100 minutes on 2 cores.
 brdfz train $CACHE/train-set --exclude-held-out --val $CACHE/val-f0.25 -o runs/np7 \
-  --steps "${STEPS:-8000}" --batch 16 --targets 2048 --lr 5e-4 --dec-width 256 --dec-depth 6 \
+  --steps "${STEPS:-7000}" --batch 16 --targets 2048 --lr 5e-4 --dec-width 256 --dec-depth 6 \
   --seed 0 --precision bf16 --log-every 50 --val-every 500 --ckpt-every 250 ${RESUME:+--resume}
-brdfz export-model runs/np7/checkpoint.pt -o brdfz/models/np7 --name brdfz-np7-v1 -f
+brdfz export-model runs/np7/checkpoint.pt -o runs/np7-v1 --name brdfz-np7-v1 -f
+brdfz train $CACHE/train-set --exclude-held-out --val $CACHE/val-f0.25 -o runs/np7-stage2 \
+  --init-from runs/np7-v1 --steps "${STEPS2:-12000}" --batch 16 --targets 2048 --lr 2.5e-4 \
+  --seed 1 --precision bf16 --log-every 50 --val-every 500 --ckpt-every 250 ${RESUME2:+--resume}
+brdfz export-model runs/np7-stage2/checkpoint.pt -o brdfz/models/np7 --name brdfz-np7-v2 -f
+
+# 4. The hyperNet (mainnet mode), distilled from the stage-2 decoder; the int8 decoder.
+brdfz train-hypernet runs/np7-stage2/checkpoint.pt $CACHE/train-set --model-dir brdfz/models/np7 \
+  --steps "${HYPER_STEPS:-5000}" --exclude-held-out
+python -c "from brdfz.model.export import quantize_decoder; quantize_decoder('brdfz/models/np7')"

@@ -117,3 +117,45 @@ def test_onnx_export_matches_torch(materials, tmp_path):
     y_o = rt.decode_mapped(x, mu_t[0].numpy())
     assert np.max(np.abs(y_o - y_t) / np.maximum(np.abs(y_t), 1e-3)) < 1e-4
     assert len(rt.sha256) == 32
+
+
+def test_model_folder_round_trips_to_the_same_weights(materials, tmp_path):
+    pytest.importorskip("onnx", reason="export needs the onnx package ([train] extra)")
+    from brdfz.model.export import export_model, model_from_folder
+
+    train(cfg(steps=10), None, str(tmp_path / "run"), materials=materials, log=lambda s: None)
+    model = model_from_checkpoint(load_checkpoint(str(tmp_path / "run" / "checkpoint.pt")))
+    first = export_model(model, str(tmp_path / "m"), "tiny-test")
+    back = model_from_folder(str(tmp_path / "m"))
+    assert back.cfg == model.cfg
+    assert torch.equal(params(back), params(model))
+    again = export_model(back, str(tmp_path / "m2"), "tiny-test")
+    assert again["decoder_sha256"] == first["decoder_sha256"]  # same identity, byte for byte
+
+
+def test_cli_init_from_an_exported_model_starts_from_its_weights(corpus_dir, tmp_path):
+    pytest.importorskip("onnx", reason="export needs the onnx package ([train] extra)")
+    from click.testing import CliRunner
+
+    from brdfz.cli.main import cli
+    from brdfz.model.export import export_model, model_from_folder
+
+    model = NeuralProcess(TINY)
+    export_model(model, str(tmp_path / "m"), "tiny-init")
+    r = CliRunner().invoke(cli, ["train", str(corpus_dir), "-o", str(tmp_path / "run"), "--steps", "1",
+                                 "--batch", "4", "--targets", "64", "--lr", "1e-12", "--precision", "fp32",
+                                 "--init-from", str(tmp_path / "m"), "--dec-width", "999"])
+    assert r.exit_code == 0, r.output
+    ck = load_checkpoint(str(tmp_path / "run" / "checkpoint.pt"))
+    assert tuple(ck["config"]["model"]["dec_widths"]) == TINY.dec_widths  # the architecture is the init's
+    after = model_from_checkpoint(ck)
+    # one step at a negligible learning rate: the weights are the init's, not a fresh random draw
+    assert torch.allclose(params(after), params(model_from_folder(str(tmp_path / "m"))), atol=1e-6)
+
+    bad = tmp_path / "not-a-model"
+    bad.mkdir()
+    r = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "train", str(corpus_dir), "-o",
+                        str(tmp_path / "run2"), "--steps", "1", "--init-from", str(bad)],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "not-a-model" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -48,9 +48,13 @@ def _need_torch():
 @click.option("--resume", is_flag=True, help="Continue from OUT_DIR/checkpoint.pt.")
 @click.option("--stop-at", type=click.IntRange(1), default=None,
               help="End this run at that step (checkpointed; the schedule still spans --steps).")
+@click.option("--init-from", type=click.Path(exists=True),
+              help="Start from these weights (a checkpoint.pt or an exported model folder such as "
+                   "brdfz/models/np7) with a fresh optimizer and schedule; the architecture is theirs "
+                   "(--latent-dim/--dec-width/--dec-depth are ignored).")
 def train(inputs, out_dir, val_inputs, exclude, exclude_held_out, steps, batch_materials, n_targets, lr,
           latent_dim, dec_width, dec_depth, seed, device, precision, log_every, val_every, ckpt_every, resume,
-          stop_at):
+          stop_at, init_from):
     """Train the NP model on folders/files of MERL .binary and RGL .bsdf (works under torchrun)."""
     _need_torch()
     from ..corpus.split import HELD_OUT
@@ -64,11 +68,29 @@ def train(inputs, out_dir, val_inputs, exclude, exclude_held_out, steps, batch_m
     files = list_inputs(inputs, exclude=excluded)
     if os.path.exists(os.path.join(out_dir, "checkpoint.pt")) and not resume:
         raise BrdfzError("holds a checkpoint: use --resume to continue or another folder", out_dir)
+    model_cfg = NPConfig(latent_dim=latent_dim, dec_widths=(dec_width,) * dec_depth)
+    init_state = None
+    if init_from:
+        init = _load_init(init_from)
+        model_cfg, init_state = init.cfg, init.state_dict()
     cfg = TrainConfig(steps=steps, batch_materials=batch_materials, n_targets=n_targets, lr=lr, seed=seed,
                       device=device, precision=precision, log_every=log_every, val_every=val_every,
-                      ckpt_every=ckpt_every,
-                      model=NPConfig(latent_dim=latent_dim, dec_widths=(dec_width,) * dec_depth))
-    run(cfg, files, out_dir, val_files=list_inputs(val_inputs) if val_inputs else (), resume=resume, stop_at=stop_at)
+                      ckpt_every=ckpt_every, model=model_cfg)
+    run(cfg, files, out_dir, val_files=list_inputs(val_inputs) if val_inputs else (), resume=resume, stop_at=stop_at,
+        init_state=init_state)
+
+
+def _load_init(path: str):
+    from ..errors import BrdfzError
+    from ..model.export import model_from_folder
+    from ..model.train import load_checkpoint, model_from_checkpoint
+
+    if os.path.isdir(path):
+        return model_from_folder(path)
+    try:
+        return model_from_checkpoint(load_checkpoint(path))
+    except Exception as e:  # torch.load raises many types on foreign files
+        raise BrdfzError(f"not a brdfz checkpoint ({type(e).__name__})", path) from None
 
 
 @click.command("export-model")

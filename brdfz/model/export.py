@@ -179,6 +179,51 @@ def export_model(model, out_dir: str, name: str, extra: dict | None = None) -> d
     return manifest
 
 
+def model_from_folder(model_dir: str):
+    """Rebuild the torch NeuralProcess from an exported model folder (the inverse of export_model).
+
+    Lets a run start from a shipped model's weights (``brdfz train --init-from``), e.g. to go on
+    training it or to adapt it to one's own measurements.
+    """
+    import json
+    import os
+
+    import onnx
+    import torch
+    from onnx import numpy_helper
+
+    from ..errors import BrdfzError
+    from .np import NeuralProcess, NPConfig
+
+    try:
+        with open(os.path.join(model_dir, "model.json")) as f:
+            manifest = json.load(f)
+        inits = {}
+        for key in ("decoder", "encoder", "aggregator"):
+            graph = onnx.load(os.path.join(model_dir, manifest["files"][key])).graph
+            inits.update({t.name: numpy_helper.to_array(t) for t in graph.initializer})
+        model = NeuralProcess(NPConfig.from_dict(manifest["config"]))
+    except (OSError, KeyError, ValueError, TypeError) as e:
+        raise BrdfzError(f"not a readable model folder ({e})", model_dir) from None
+
+    def put(module, w, b=None):
+        module.weight.data.copy_(torch.from_numpy(np.ascontiguousarray(w.T)))
+        if b is not None:
+            module.bias.data.copy_(torch.from_numpy(np.array(b)))
+
+    try:
+        put(model.g_x, inits["g_in.wx"], inits["g_in.b"])
+        put(model.g_z, inits["g_in.wz"])
+        for prefix, seq in (("g", model.g), ("h", model.h), ("a", model.a)):
+            for i, lin in enumerate(m for m in seq if isinstance(m, torch.nn.Linear)):
+                put(lin, inits[f"{prefix}.{i}.w"], inits[f"{prefix}.{i}.b"])
+        put(model.mu, inits["mu.0.w"], inits["mu.0.b"])
+        put(model.logvar, inits["logvar.0.w"], inits["logvar.0.b"])
+    except (KeyError, RuntimeError) as e:
+        raise BrdfzError(f"model graphs do not match model.json ({e})", model_dir) from None
+    return model.eval()
+
+
 def _write(path: str, data: bytes) -> None:
     from ..fileio import write_bytes_atomic
 

@@ -108,11 +108,13 @@ def model_from_checkpoint(ckpt) -> NeuralProcess:
 
 
 def train(cfg: TrainConfig, files, out_dir: str, val_files=(), resume: bool = False, log=None,
-          materials=None, stop_at: int | None = None):
+          materials=None, stop_at: int | None = None, init_state: dict | None = None):
     """Train and write ``out_dir/checkpoint.pt`` (+ ``log.jsonl``). Returns the final model.
 
     ``stop_at`` ends this run early at that step (checkpointed) without changing the schedule,
-    so that ``resume`` continues exactly where an interruption left off.
+    so that ``resume`` continues exactly where an interruption left off. ``init_state`` (a model
+    state dict of the same config) replaces the random initialization: a warm start with a fresh
+    optimizer and schedule; a resumed checkpoint takes precedence over it.
     """
     rank, world = _dist()
     if cfg.batch_materials % world:
@@ -132,6 +134,8 @@ def train(cfg: TrainConfig, files, out_dir: str, val_files=(), resume: bool = Fa
     sampler = PointSampler(materials, cfg.seed)
 
     model = NeuralProcess(cfg.model).to(device)
+    if init_state is not None:
+        model.load_state_dict(init_state)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     start, history = 0, []
     if resume and os.path.exists(ckpt_path):
