@@ -79,9 +79,13 @@ def main():
             t = time.perf_counter()
             mn = encode_observations(obs, rt, EncodeSettings(mode="mainnet"))
             row["encode_s_mainnet"] = time.perf_counter() - t
-            t = time.perf_counter()
-            mtable = decode_entry(mn.entry)
-            row["decode_s_mainnet"] = time.perf_counter() - t
+            times = []
+            for _ in range(7):  # ~0.1 s each: the median of 7 is steadier than one run on a shared VM
+                t = time.perf_counter()
+                mtable = decode_entry(mn.entry)
+                times.append(time.perf_counter() - t)
+            row["decode_s_mainnet"] = float(np.median(times))
+            row["decode_s_mainnet_min"] = float(np.min(times))
             row["psnr_mainnet"] = psnr(ref_img, render_sphere(mtable, env))
         rows.append(row)
         print(json.dumps(row), flush=True)

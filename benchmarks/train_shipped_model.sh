@@ -34,7 +34,7 @@ brdfz train $CACHE/train-set --exclude-held-out --val $CACHE/val-f0.25 -o runs/n
   --seed 0 --precision bf16 --log-every 50 --val-every 500 --ckpt-every 250 ${RESUME:+--resume}
 brdfz export-model runs/np7/checkpoint.pt -o runs/np7-v1 --name brdfz-np7-v1 -f
 brdfz train $CACHE/train-set --exclude-held-out --val $CACHE/val-f0.25 -o runs/np7-stage2 \
-  --init-from runs/np7-v1 --steps "${STEPS2:-12000}" --batch 16 --targets 2048 --lr 2.5e-4 \
+  --init-from runs/np7-v1 --steps "${STEPS2:-10000}" --batch 16 --targets 2048 --lr 2.5e-4 \
   --seed 1 --precision bf16 --log-every 50 --val-every 500 --ckpt-every 250 ${RESUME2:+--resume}
 brdfz export-model runs/np7-stage2/checkpoint.pt -o brdfz/models/np7 --name brdfz-np7-v2 -f
 

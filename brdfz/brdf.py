@@ -16,7 +16,7 @@ centre is the least-biased point to sample it at. Entries whose centre lies belo
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -80,6 +80,10 @@ class Observations:
     rgb: np.ndarray
     name: str = ""
     source_format: str = ""
+    # The continuous BRDF the samples come from, when the format defines one (an RGL file's own
+    # interpolation): (theta_h, theta_d, phi_d) -> f_r (N, 3). Subsets drop it: a subset stands for
+    # sparser data, which the full file's function would not be.
+    interpolant: object = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         self.theta_h = np.asarray(self.theta_h, dtype=np.float64).ravel()

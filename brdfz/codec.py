@@ -79,10 +79,13 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         entry = LatentEntry(entry_name, np.asarray(z, np.float32), runtime.sha256, runtime.name,
                             _rounded_errors(metadata))
     elif settings.mode == "mainnet":
-        from .runtime.mainnet import mainnet_from_latent
+        from .runtime.mainnet import INTERPOLANT_POINTS, interpolant_points, mainnet_from_latent
 
         t2 = time.perf_counter()
-        layers, info = mainnet_from_latent(runtime, z, x, y, settings)
+        dense = None
+        if obs.interpolant is not None:  # e.g. an RGL file: its own interpolation covers grazing angles
+            dense = interpolant_points(obs.interpolant, INTERPOLANT_POINTS, settings.seed)
+        layers, info = mainnet_from_latent(runtime, z, x, y, settings, dense=dense)
         seconds["mainnet"] = time.perf_counter() - t2
         metadata["errors"].update(info)
         # A mainnet entry is meant to be tiny: keep only what identifies how it was made.

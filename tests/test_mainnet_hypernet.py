@@ -218,3 +218,41 @@ def _other_model(tmp_path) -> str:
     folder = str(tmp_path / "other")
     export_model(NeuralProcess(TINY), folder, "other")
     return folder
+
+
+def test_dense_interpolant_points_cover_what_the_observations_leave_out(tiny):
+    """Observations with nothing beyond theta_d = 50 deg (as an RGL pattern is sparse near grazing):
+    the source's own continuous BRDF, added as fine-tuning points, fixes the fit there."""
+    from brdfz.codec import EncodeSettings, encode_observations
+
+    name = "ggx-red-plastic"
+    fn = ANALYTIC_MATERIALS[name]
+    o = observations(name, 20000, seed=3)
+    o = o.subset(o.theta_d < np.radians(50))
+    rt = NPRuntime(tiny["folder"])
+    grid = merl_grid_features()
+    far = grid[:, 1] > 70 / 90  # theta_d above 70 deg
+    th, td = grid[far, 0] ** 2 * np.pi / 2, grid[far, 1] * np.pi / 2
+    pd = np.arctan2(grid[far, 2], grid[far, 3]) / 2 % np.pi
+    truth = map_values(fn(th, td, pd))
+    errs = {}
+    for dense in (False, True):
+        o.interpolant = fn if dense else None
+        e = encode_observations(o, rt, EncodeSettings(mode="mainnet", refine=False, finetune_steps=300)).entry
+        errs[dense] = float(np.sqrt(np.mean((M.mainnet_eval_numpy(e.stored_layers(), grid[far]) - truth) ** 2)))
+    assert errs[True] < 0.5 * errs[False], errs
+
+
+def test_interpolant_points_sample_the_function_above_the_horizon():
+    from brdfz.geometry import cos_terms
+
+    fn = ANALYTIC_MATERIALS["ggx-red-plastic"]
+    x, y = M.interpolant_points(fn, 5000, seed=2)
+    assert x.shape == (5000, 4) and y.shape == (5000, 3)
+    th, td = x[:, 0].astype(np.float64) ** 2 * np.pi / 2, x[:, 1].astype(np.float64) * np.pi / 2
+    pd = np.arctan2(x[:, 2], x[:, 3]).astype(np.float64) / 2 % np.pi
+    ci, co = cos_terms(th, td, pd)
+    assert np.all(ci > -1e-6) and np.all(co > -1e-6)
+    np.testing.assert_allclose(y, map_values(fn(th, td, pd)), rtol=1e-3, atol=1e-3)
+    x2, _ = M.interpolant_points(fn, 5000, seed=2)
+    assert np.array_equal(x, x2)  # seeded

@@ -371,6 +371,8 @@ def test_observations_native_pattern(materials):
         sl = np.broadcast_to(live[None, :, None, None], b.native_shape).ravel()
         agree = np.mean((wo[sl, 2] > 0) == b.valid_mask.ravel()[sl])
         assert agree > 0.995, f"{name}: mask/horizon agreement {agree:.4f}"
+        # the file's own interpolation comes along for fine-tuning; a subset (sparser data) drops it
+        assert obs.interpolant is not None and obs.subset(np.arange(10)).interpolant is None
         # f_r at the native samples equals eval_fr there (eval inverts the warp back to the nodes)
         idx = np.flatnonzero(keep)[::7]
         fe = b.eval_fr(wi[idx], wo[idx])

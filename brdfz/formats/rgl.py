@@ -555,10 +555,12 @@ class RglBsdf:
         return wi, wo, wm, fr, keep
 
     def observations(self) -> Observations:
-        """f_r at the file's own sampling pattern (below-horizon and masked samples dropped)."""
+        """f_r at the file's own sampling pattern (below-horizon and masked samples dropped), with
+        the file's interpolation (``eval_rusinkiewicz``) as the observations' ``interpolant``."""
         wi, wo, _, fr, keep = self.native_samples()
         th, td, pd = dirs_to_rusinkiewicz(wi[keep], wo[keep])
-        return Observations(th, td, pd, fr[keep], name=self.name, source_format="rgl")
+        return Observations(th, td, pd, fr[keep], name=self.name, source_format="rgl",
+                            interpolant=self.eval_rusinkiewicz)
 
     # -- dense table ---------------------------------------------------------------------------
     def to_merl_table(self, progress=None) -> MerlTable:

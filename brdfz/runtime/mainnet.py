@@ -63,6 +63,7 @@ WEIGHT_FLOOR = 0.05  # render_weight: w = WEIGHT_FLOOR + cos_i cos_o (not the de
 # the mainNet did not overfit, and the prior cost 3-13 dB of rendering PSNR with the dev decoder.
 PRIOR_POINTS = 0
 PRIOR_WEIGHT = 0.1  # loss weight of one pseudo-observation relative to one observation
+INTERPOLANT_POINTS = 32768  # points of a source's own interpolation added to the fine-tuning set
 FALLBACK_PRIOR_POINTS = 16384  # prior points when the plain fit extrapolates wildly (see below)
 EXTRAPOLATION_MARGIN = 1.0  # mapped units above the largest observed value (~100x in f_r near 1e3)
 DECODE_CHUNK = 1 << 15
@@ -143,9 +144,9 @@ def mainnet_eval_numpy(layers, x, chunk: int = DECODE_CHUNK) -> np.ndarray:
     return out
 
 
-def uniform_features(rng: np.random.Generator, n: int) -> np.ndarray:
-    """Features uniform in (sqrt-warped theta_h, theta_d, phi_d), restricted to above the horizon."""
-    from ..features import angle_features
+def uniform_angles(rng: np.random.Generator, n: int):
+    """n (theta_h, theta_d, phi_d) uniform in (sqrt-warped theta_h, theta_d, phi_d), as the MERL
+    grid's bins are, restricted to above the horizon."""
     from ..geometry import cos_terms
 
     out, have = [], 0
@@ -154,9 +155,29 @@ def uniform_features(rng: np.random.Generator, n: int) -> np.ndarray:
         th, td, pd = u[:, 0] ** 2 * (np.pi / 2), u[:, 1] * (np.pi / 2), u[:, 2] * np.pi
         ci, co = cos_terms(th, td, pd)
         ok = (ci > 0) & (co > 0)
-        out.append(angle_features(th[ok], td[ok], pd[ok]))
-        have += out[-1].shape[0]
-    return np.concatenate(out)[:n]
+        out.append(np.stack([th[ok], td[ok], pd[ok]]))
+        have += out[-1].shape[1]
+    a = np.concatenate(out, axis=1)[:, :n]
+    return a[0], a[1], a[2]
+
+
+def uniform_features(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Features at :func:`uniform_angles`."""
+    from ..features import angle_features
+
+    return angle_features(*uniform_angles(rng, n))
+
+
+def interpolant_points(fn, n: int, seed: int = 0):
+    """(x, y): a source's own continuous BRDF ``fn`` at n uniform random angles, mapped.
+
+    Non-finite values (none expected) are dropped."""
+    from ..features import angle_features, map_values
+
+    th, td, pd = uniform_angles(np.random.default_rng([seed, 4]), n)
+    f = np.asarray(fn(th, td, pd), np.float64).reshape(-1, 3)
+    ok = np.all(np.isfinite(f), axis=1)
+    return angle_features(th[ok], td[ok], pd[ok]), map_values(f[ok])
 
 
 def render_weight(x) -> np.ndarray:
@@ -491,8 +512,14 @@ def _subset(n: int, k: int, seed: int, salt: int) -> np.ndarray:
     return np.sort(np.random.default_rng([seed, salt]).choice(n, size=k, replace=False))
 
 
-def mainnet_from_latent(runtime, z, x, y, settings):
+def mainnet_from_latent(runtime, z, x, y, settings, dense=None):
     """hyperNet(z) -> fine-tune on the observations (x, y) -> round to ``settings.mainnet_dtype``.
+
+    ``dense`` (x, y), when given, are points of the source's own continuous BRDF
+    (:func:`interpolant_points`) added to the fine-tuning set: an RGL file's ~7,000 adaptive
+    samples leave grazing angles nearly empty, where a net fitted to them alone can overshoot by
+    1e4x (irid_flake_paint2: 20 dB below NPF), while the file's interpolation, which renderers
+    use, defines the BRDF there. The reported errors stay those on the observations.
 
     Returns (stored float32 layers, info) where info holds plain numbers for the entry's
     ``errors`` metadata: mapped-domain RMSE of the hyperNet output and of the stored mainNet
@@ -513,12 +540,16 @@ def mainnet_from_latent(runtime, z, x, y, settings):
     init_q = _stored_or_none(init, dtype)
     info = {"hypernet_mapped_rmse": _rmse_or_inf(init_q, xe, ye)}
     tr = _subset(x.shape[0], FINETUNE_POINTS, seed, 1)
-    layers, info = _finetune(runtime, z, init, x[tr], y[tr], xe, ye, steps, seed, dtype, info,
-                             PRIOR_POINTS if tr.size < FINETUNE_POINTS else 0)
-    if steps > 0 and _extrapolates_wildly(layers, y):
+    xt, yt = x[tr], y[tr]
+    if dense is not None and len(dense[0]):
+        xt = np.concatenate([xt, np.asarray(dense[0], np.float32)])
+        yt = np.concatenate([yt, np.asarray(dense[1], np.float32)])
+    layers, info = _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info,
+                             PRIOR_POINTS if xt.shape[0] < FINETUNE_POINTS else 0)
+    if steps > 0 and _extrapolates_wildly(layers, yt):
         # Observations that leave parts of the domain uncovered (an RGL file's adaptive pattern)
         # can let the ReLU net grow without bound there; anchor those parts to the decoder.
-        layers, info = _finetune(runtime, z, init, x[tr], y[tr], xe, ye, steps, seed, dtype, info,
+        layers, info = _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info,
                                  FALLBACK_PRIOR_POINTS)
         info["prior_points"] = FALLBACK_PRIOR_POINTS
     return layers, {k: float(f"{v:.5g}") for k, v in info.items() if np.isfinite(v)}
@@ -691,12 +722,16 @@ def decode_mainnet_table(layers, name: str = "", threads: int | None = None) -> 
     """A mainNet (layers, or an entry with ``.layers``) -> the dense MERL table at the bin centres
     above the horizon (below-horizon entries missing), through ONNX Runtime.
 
-    The grid is cut into chunks processed by ``threads`` Python threads (default: the cores
-    available), each running the single-threaded mainNet graph and the float32 output mapping of
-    its own chunks: ONNX Runtime and numpy release the GIL, so everything, not just the matrix
-    products, runs in parallel. The result does not depend on the thread count.
+    With two or more threads (default: the cores available) the work is a two-stage pipeline:
+    one thread runs the single-threaded mainNet graph chunk after chunk, the other maps each
+    finished chunk to MERL units (float32, as the spec's reference) and scatters it into the
+    table. ONNX Runtime and numpy release the GIL. On the 2-vCPU dev machine this beat splitting
+    the chunks between two symmetric workers (0.093 vs 0.101 s, best of 7): two matrix-product
+    streams contend for the same floating-point units, a product and a transcendental stream
+    less. The result does not depend on the thread count.
     """
-    from concurrent.futures import ThreadPoolExecutor
+    import queue
+    import threading
 
     from .model import merl_grid_features
     from .session import default_threads
@@ -704,32 +739,47 @@ def decode_mainnet_table(layers, name: str = "", threads: int | None = None) -> 
     layers = layers.layers if hasattr(layers, "layers") else layers
     layers = [(np.ascontiguousarray(W, np.float32), np.ascontiguousarray(b, np.float32)) for W, b in layers]
     sess = _graph_session(len(layers), 1)
-    feed0 = {}
+    feed = {}
     for i, (W, b) in enumerate(layers):
-        feed0[f"W{i}"] = W
-        feed0[f"b{i}"] = b
+        feed[f"W{i}"] = W
+        feed[f"b{i}"] = b
     x = merl_grid_features()
     valid, below = _flat_indices()
     stored = np.empty((int(np.prod(MERL_SHAPE)), 3))
     n = x.shape[0]
-    group = 16 * TABLE_CHUNK  # rows per thread-pool job
-    starts = list(range(0, n, group))
 
-    def work(k: int) -> None:
-        if k < 0:
-            stored[below] = MISSING_STORED
-            return
-        feed = dict(feed0)
-        for s in range(starts[k], min(starts[k] + group, n), TABLE_CHUNK):
+    def finish(s: int, y: np.ndarray) -> None:
+        stored[valid[s:s + TABLE_CHUNK]] = _stored_from_mapped32(y)
+
+    if max(1, threads or default_threads()) == 1:
+        stored[below] = MISSING_STORED
+        for s in range(0, n, TABLE_CHUNK):
             feed["x"] = x[s:s + TABLE_CHUNK]
-            stored[valid[s:s + TABLE_CHUNK]] = _stored_from_mapped32(sess.run(["y"], feed)[0])
-
-    workers = max(1, threads or default_threads())
-    jobs = [-1] + list(range(len(starts)))
-    if workers == 1:
-        for k in jobs:
-            work(k)
+            finish(s, sess.run(["y"], feed)[0])
     else:
-        with ThreadPoolExecutor(workers) as pool:
-            list(pool.map(work, jobs))
+        done: queue.Queue = queue.Queue(maxsize=64)
+        failure: list = []
+
+        def consume() -> None:
+            stored[below] = MISSING_STORED
+            while (item := done.get()) is not None:
+                if not failure:
+                    try:
+                        finish(*item)
+                    except BaseException as e:  # re-raised in the caller's thread
+                        failure.append(e)
+
+        worker = threading.Thread(target=consume, name="brdfz-mainnet-unmap", daemon=True)
+        worker.start()
+        try:
+            for s in range(0, n, TABLE_CHUNK):
+                if failure:
+                    break
+                feed["x"] = x[s:s + TABLE_CHUNK]
+                done.put((s, sess.run(["y"], feed)[0]))
+        finally:
+            done.put(None)
+            worker.join()
+        if failure:
+            raise failure[0]
     return MerlTable(stored.reshape(MERL_SHAPE + (3,)), name=name)
