@@ -11,6 +11,7 @@ from brdfz.corpus.analytic import ANALYTIC_MATERIALS
 from brdfz.features import angle_features, map_values
 from brdfz.geometry import cos_terms
 from brdfz.runtime import mainnet as M
+from brdfz.brdf import merl_geometric_mask
 from brdfz.runtime.model import merl_grid_features, table_from_mapped
 
 
@@ -139,6 +140,20 @@ def test_decode_table_equals_numpy_evaluation():
     np.testing.assert_allclose(table.stored[v], ref.stored[v], rtol=1e-5)
     one = M.decode_mainnet_table(layers, threads=1)  # the thread count does not change the result
     assert np.array_equal(one.stored, table.stored)
+
+
+def test_decode_table_marks_float32_overflow_missing():
+    """y grows with theta_d up to 12: f_r overflows float32 above y ~ 6.63 (spec section 10)."""
+    layers = [(np.array([[0, 0, 0], [12, 12, 12], [0, 0, 0], [0, 0, 0]], np.float32), np.zeros(3, np.float32))]
+    table = M.decode_mainnet_table(layers)
+    y = M.mainnet_eval_numpy(layers, merl_grid_features())[:, 0]
+    stored = table.stored[merl_geometric_mask()]
+    assert np.all(stored[y > 6.7] == -1.0) and np.count_nonzero(y > 6.7) > 1000
+    ok = y < 5.5  # f_r up to 2.7e5 /sr: float32 mapping within 1.1e-5 relative of float64
+    with np.errstate(over="ignore"):
+        ref = table_from_mapped(M.mainnet_eval_numpy(layers, merl_grid_features())).stored[merl_geometric_mask()]
+    assert np.all(stored[ok] > 0)
+    np.testing.assert_allclose(stored[ok], ref[ok], rtol=2e-5)
 
 
 def test_table_from_mapped_fast_is_bit_identical(rng):

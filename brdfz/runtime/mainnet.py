@@ -695,17 +695,17 @@ _INV_SCALE32 = (1.0 / np.asarray(MERL_SCALE, np.float64)).astype(np.float32)
 
 def _stored_from_mapped32(y: np.ndarray) -> np.ndarray:
     """As :func:`_stored_from_mapped`, with the output mapping in float32 as the spec's reference
-    evaluation does it (section 10): 5x faster than float64 and within 1e-6 relative of it for
-    physical values (below y ~ 6.6, where float32 overflows; such rows become missing)."""
+    evaluation does it (section 10): 5x faster than float64, within 5e-6 relative of it up to
+    f_r = 1e3 /sr and 1.1e-5 up to 2.7e5 /sr (y = 5.5); above y ~ 6.63 float32 overflows and
+    the row becomes missing."""
     v = np.maximum(y, 0)
     v *= np.float32(Y_SCALE)
     with np.errstate(over="ignore"):
         for _ in range(4):
             np.expm1(v, out=v)
     v *= _INV_SCALE32
-    bad = ~np.isfinite(v).all(axis=1)
-    if bad.any():
-        v[bad] = MISSING_STORED
+    if not np.isfinite(v.sum()):  # one cheap pass: overflow is rare (a NaN/inf sum is exact)
+        v[~np.isfinite(v).all(axis=1)] = MISSING_STORED
     return v
 
 
