@@ -703,7 +703,7 @@ def _stored_from_mapped32(y: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore"):
         for _ in range(4):
             np.expm1(v, out=v)
-    v *= _INV_SCALE32
+        v *= _INV_SCALE32
     if not np.isfinite(v.sum()):  # one cheap pass: overflow is rare (a NaN/inf sum is exact)
         v[~np.isfinite(v).all(axis=1)] = MISSING_STORED
     return v
