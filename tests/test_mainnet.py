@@ -204,3 +204,17 @@ def test_unusable_hypernet_output_falls_back_to_a_generic_start(monkeypatch):
     layers, info = M.mainnet_from_latent(None, np.zeros(7, np.float32), x, y, _Settings())
     assert info["finetune_from_hypernet"] == 0 and "hypernet_mapped_rmse" not in info
     assert np.all(np.isfinite(M.flatten_layers(layers))) and info["mainnet_mapped_rmse"] < 1.0
+
+
+def test_decode_pipeline_failure_is_raised_not_swallowed(monkeypatch):
+    """An error in the mapping thread of the 2-thread decode reaches the caller (no hang, no table)."""
+    calls = []
+
+    def broken(y):
+        calls.append(1)
+        raise MemoryError("simulated")
+
+    monkeypatch.setattr(M, "_stored_from_mapped32", broken)
+    with pytest.raises(MemoryError, match="simulated"):
+        M.decode_mainnet_table(random_layers(M.DEFAULT_WIDTHS, 5), threads=2)
+    assert len(calls) == 1  # the first failure stops the mapping work
