@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Reproduces the shipped model (brdfz/models/np7): corpus -> training -> export -> hyperNet.
-# Needs ../shared (reference model, RGL files) and the train extra. About 90 minutes on 2 cores.
+# Needs ../shared (reference model, RGL files) and the train extra. About 110 minutes on 2 cores
+# (tables ~15, training ~90, hyperNet ~3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SHARED=${BRDFZ_SHARED:-../shared}
@@ -28,7 +29,7 @@ ln -s "$(realpath "$SHARED"/data/rgl)"/*.bsdf $CACHE/train-set/
 
 # 3. Train (bf16 autocast on the CPU) in two stages, export to ONNX. Stage 1 is the v1 model of
 #    2026-12-14 (7,000 steps, 35 min); stage 2 goes on from its exported weights with a fresh
-#    optimizer and a second cosine schedule (2026-12-15). Together about 100 minutes on 2 cores.
+#    optimizer and a second cosine schedule (2026-12-15, 53 min).
 brdfz train $CACHE/train-set --exclude-held-out --val $CACHE/val-f0.25 -o runs/np7 \
   --steps "${STEPS:-7000}" --batch 16 --targets 2048 --lr 5e-4 --dec-width 256 --dec-depth 6 \
   --seed 0 --precision bf16 --log-every 50 --val-every 500 --ckpt-every 250 ${RESUME:+--resume}

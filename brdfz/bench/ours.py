@@ -4,8 +4,9 @@ Both run the real encode path (``brdfz.codec``): observations -> ONNX encoder ->
 (-> hyperNet -> fine-tuned mainNet). An RGL input is encoded from its native observations, not
 from the dense table the bench uses as the reference; in mainnet mode the fine-tuning set also
 holds 32,768 points of the file's own interpolation at random angles (not at the bin centres), as
-for any .bsdf input of ``brdfz encode`` (see ``brdfz.runtime.mainnet.mainnet_from_latent``). Storage is the archive entry's own size
-(header included); ``shared_bytes`` is the decoder graph a latent needs (counted once, Eq. 13).
+for any .bsdf input of ``brdfz encode`` (``brdfz.runtime.mainnet.mainnet_from_latent``).
+Storage is the archive entry's own size (header included); ``shared_bytes`` is the decoder graph
+a latent needs (counted once, Eq. 13).
 A mainnet entry needs no shared data.
 """
 

@@ -203,8 +203,8 @@ def model_from_folder(model_dir: str):
             graph = onnx.load(os.path.join(model_dir, manifest["files"][key])).graph
             inits.update({t.name: numpy_helper.to_array(t) for t in graph.initializer})
         model = NeuralProcess(NPConfig.from_dict(manifest["config"]))
-    except (OSError, KeyError, ValueError, TypeError) as e:
-        raise BrdfzError(f"not a readable model folder ({e})", model_dir) from None
+    except Exception as e:  # a foreign or damaged file: json, protobuf and onnx raise many types
+        raise BrdfzError(f"not a readable model folder ({type(e).__name__}: {e})", model_dir) from None
 
     def put(module, w, b=None):
         module.weight.data.copy_(torch.from_numpy(np.ascontiguousarray(w.T)))

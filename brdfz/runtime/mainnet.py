@@ -68,7 +68,8 @@ FALLBACK_PRIOR_POINTS = 16384  # prior points when the plain fit extrapolates wi
 EXTRAPOLATION_MARGIN = 1.0  # mapped units above the largest observed value (~100x in f_r near 1e3)
 DECODE_CHUNK = 1 << 15
 # Rows per ONNX Runtime call in a table decode: small enough that a 32-wide layer's activations
-# (4,096 x 32 floats = 512 KiB) stay in a core's L2 cache; 30% faster than 32k-row chunks here.
+# (4,096 x 32 floats = 512 KiB) stay in a core's L2 cache; about 20% faster than 16k-32k-row
+# chunks on the dev machine.
 TABLE_CHUNK = 1 << 12
 ADAM_BETAS = (0.9, 0.999)
 ADAM_EPS = 1e-8
@@ -546,7 +547,8 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None):
         yt = np.concatenate([yt, np.asarray(dense[1], np.float32)])
     layers, info = _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info,
                              PRIOR_POINTS if xt.shape[0] < FINETUNE_POINTS else 0)
-    if steps > 0 and _extrapolates_wildly(layers, yt):
+    y_known = y if dense is None else np.concatenate([y, np.asarray(dense[1], np.float32)])
+    if steps > 0 and _extrapolates_wildly(layers, y_known):
         # Observations that leave parts of the domain uncovered (an RGL file's adaptive pattern)
         # can let the ReLU net grow without bound there; anchor those parts to the decoder.
         layers, info = _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info,
@@ -674,28 +676,14 @@ def _flat_indices():
     return _FLAT_INDEX
 
 
-def _stored_from_mapped(y: np.ndarray) -> np.ndarray:
-    """Mapped y (n, 3) float32 -> MERL stored values (n, 3) float64, exactly as
-    ``runtime.model.table_from_mapped`` computes them: f = expm1^4(0.15 max(y, 0)) in float64,
-    stored = f / MERL_SCALE, a row with a non-finite value -> missing."""
-    v = np.maximum(y, 0).astype(np.float64)
-    v *= Y_SCALE
-    with np.errstate(over="ignore"):
-        for _ in range(4):
-            np.expm1(v, out=v)
-    v /= MERL_SCALE
-    bad = ~np.isfinite(v).all(axis=1)
-    if bad.any():
-        v[bad] = MISSING_STORED
-    return v
-
-
 _INV_SCALE32 = (1.0 / np.asarray(MERL_SCALE, np.float64)).astype(np.float32)
 
 
 def _stored_from_mapped32(y: np.ndarray) -> np.ndarray:
-    """As :func:`_stored_from_mapped`, with the output mapping in float32 as the spec's reference
-    evaluation does it (section 10): 5x faster than float64, within 5e-6 relative of it up to
+    """Mapped y (n, 3) float32 -> MERL stored values (n, 3): f = expm1^4(0.15 max(y, 0)),
+    stored = f / MERL_SCALE, a row with a non-finite value -> missing. The mapping runs in float32
+    as the spec's reference evaluation does (section 10): 5x faster than the float64 of
+    ``runtime.model.table_from_mapped``, within 5e-6 relative of it up to
     f_r = 1e3 /sr and 1.1e-5 up to 2.7e5 /sr (y = 5.5); above y ~ 6.63 float32 overflows and
     the row becomes missing."""
     v = np.maximum(y, 0)
@@ -707,15 +695,6 @@ def _stored_from_mapped32(y: np.ndarray) -> np.ndarray:
     if not np.isfinite(v.sum()):  # one cheap pass: overflow is rare (a NaN/inf sum is exact)
         v[~np.isfinite(v).all(axis=1)] = MISSING_STORED
     return v
-
-
-def table_from_mapped_fast(y: np.ndarray, name: str = "") -> MerlTable:
-    """Same table as ``runtime.model.table_from_mapped`` (bit for bit), with less memory traffic."""
-    valid, below = _flat_indices()
-    stored = np.empty((int(np.prod(MERL_SHAPE)), 3))
-    stored[below] = MISSING_STORED
-    stored[valid] = _stored_from_mapped(np.asarray(y, np.float32))
-    return MerlTable(stored.reshape(MERL_SHAPE + (3,)), name=name)
 
 
 def decode_mainnet_table(layers, name: str = "", threads: int | None = None) -> MerlTable:
