@@ -20,6 +20,7 @@ class EncodeSettings:
     refine: bool = True
     refine_iterations: int = RefineSettings.iterations
     refine_points: int = RefineSettings.points
+    refine_weighting: str = RefineSettings.weighting
     fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
     seed: int = 0
     mainnet_dtype: str = "float16"
@@ -28,7 +29,8 @@ class EncodeSettings:
     def to_dict(self) -> dict:
         d = {"mode": self.mode, "refine": self.refine, "seed": self.seed}
         if self.refine:
-            d.update(refine_iterations=self.refine_iterations, refine_points=self.refine_points)
+            d.update(refine_iterations=self.refine_iterations, refine_points=self.refine_points,
+                     refine_weighting=self.refine_weighting)
         if self.fraction < 1:
             d["fraction"] = self.fraction
         if self.mode == "mainnet":
@@ -63,7 +65,7 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         t1 = time.perf_counter()
         z, hist = refine_latent(runtime.decode_mapped, x, y, mu, logvar,
                                 RefineSettings(settings.refine_iterations, settings.refine_points,
-                                               seed=settings.seed))
+                                               seed=settings.seed, weighting=settings.refine_weighting))
         seconds["refine"] = time.perf_counter() - t1
         if hist[0] > 0:
             meta_errors["refine_energy_ratio"] = float(hist[-1] / hist[0])

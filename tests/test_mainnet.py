@@ -167,13 +167,6 @@ def test_float32_mapping_matches_table_from_mapped(rng):
     np.testing.assert_allclose(a, b, rtol=2e-5)
 
 
-def test_render_weight_matches_cos_terms(rng):
-    th, td, pd = rng.random(500) * np.pi / 2, rng.random(500) * np.pi / 2, rng.random(500) * np.pi
-    ci, co = cos_terms(th, td, pd)
-    w = M.render_weight(angle_features(th, td, pd))
-    np.testing.assert_allclose(w, M.WEIGHT_FLOOR + np.clip(ci * co, 0, 1), atol=1e-5)
-
-
 def test_uniform_features_are_above_the_horizon(rng):
     x = M.uniform_features(rng, 1000)
     assert x.shape == (1000, 4)

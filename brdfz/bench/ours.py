@@ -42,11 +42,16 @@ class _Ours(Method):
             raise MethodUnavailable(f"model {self.runtime.name} has no hyperNet")
         self.shared_bytes = len(self.runtime.decoder_bytes) if self.mode == "latent" else 0
 
+    def encode_settings(self):
+        from ..codec import EncodeSettings
+
+        return EncodeSettings(mode=self.mode)  # brdfz encode's defaults
+
     def encode(self, table: MerlTable) -> Encoded:
         from ..archive import entry_size
-        from ..codec import EncodeSettings, encode_observations
+        from ..codec import encode_observations
 
-        res = encode_observations(_observations(table), self.runtime, EncodeSettings(mode=self.mode),
+        res = encode_observations(_observations(table), self.runtime, self.encode_settings(),
                                   name=table.name or "brdf")
         return Encoded(payload=res.entry, nbytes=entry_size(res.entry), meta={"seconds": res.seconds})
 

@@ -31,6 +31,8 @@ def _default_output(path: str, new_ext: str) -> str:
               help="Refine the encoder's latent on the input's own observations.")
 @click.option("--iterations", type=click.IntRange(1, 100), default=8, show_default=True,
               help="Refinement iterations (Levenberg-Marquardt).")
+@click.option("--refine-weighting", type=click.Choice(["render", "uniform"]), default="render", show_default=True,
+              help="Refinement error weights: render = what a rendering sees (cos_i cos_o); uniform = every entry alike.")
 @click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "int8", "float32"]), default="float16",
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
@@ -47,7 +49,7 @@ def _default_output(path: str, new_ext: str) -> str:
 @quiet_option
 @verbose_option
 @json_option
-def encode(inputs, output, mode, refine, iterations, mainnet_dtype, finetune_steps, fraction, entry_name,
+def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_dtype, finetune_steps, fraction, entry_name,
            embed_model, model_path, seed, keep, remove_input, force, quiet, verbose, as_json):
     """Encode MERL .binary / RGL .bsdf files ('-' = stdin) into .brdfz archives."""
     from ..archive import Archive, ModelEntry, write_archive
@@ -66,7 +68,8 @@ def encode(inputs, output, mode, refine, iterations, mainnet_dtype, finetune_ste
     if output == "-" and sys.stdout.isatty():
         raise BrdfzError("refusing to write binary data to a terminal (use -o FILE)")
     runtime = NPRuntime(model_path)
-    settings = EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations, fraction=fraction,
+    settings = EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations,
+                              refine_weighting=refine_weighting, fraction=fraction,
                               seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps)
     jobs = []  # (input, output or None for library mode)
     if output is None:

@@ -13,7 +13,7 @@ Encoding (``brdfz encode --mode mainnet``, :func:`mainnet_from_latent`):
    (``FINETUNE_POINTS``), mini-batches of ``BATCH`` drawn from it, cosine-decayed learning rate.
    The loss is the plain mean squared error in the mapped domain (the NP's own training loss).
    Weightings toward what a rendering sees were tried on analytic materials (w = cos_i cos_o,
-   see :func:`render_weight`, and w growing with the mapped value to favour highlights): both
+   see :func:`brdfz.features.render_weight`, and w growing with the mapped value to favour highlights): both
    gave lower rendering PSNR than the unweighted loss at 300 steps (-2.5 and -1 dB on average),
    so they are not the default (``finetune_layers(weights=...)`` accepts any).
    The start is the hyperNet output unless a generic random mainNet already fits better.
@@ -57,7 +57,6 @@ LR = 1e-2  # peak Adam learning rate (cosine decay to LR * MIN_LR_RATIO)
 MIN_LR_RATIO = 0.05
 WARMUP = 10  # steps of linear warm-up: keeps the first Adam steps from wrecking a good init
 QAT_FRACTION = 0.25  # last fraction of steps trained through the storage rounding
-WEIGHT_FLOOR = 0.05  # render_weight: w = WEIGHT_FLOOR + cos_i cos_o (not the default)
 # Decoder pseudo-observations added to inputs with fewer than FINETUNE_POINTS observations, as a
 # prior where there are none. Off: with 0.5 % and 2 % of an analytic table's bins (5k-20k points)
 # the mainNet did not overfit, and the prior cost 3-13 dB of rendering PSNR with the dev decoder.
@@ -179,20 +178,6 @@ def interpolant_points(fn, n: int, seed: int = 0):
     f = np.asarray(fn(th, td, pd), np.float64).reshape(-1, 3)
     ok = np.all(np.isfinite(f), axis=1)
     return angle_features(th[ok], td[ok], pd[ok]), map_values(f[ok])
-
-
-def render_weight(x) -> np.ndarray:
-    """Per-point loss weight WEIGHT_FLOOR + cos(theta_i) cos(theta_o), from the features alone.
-
-    With x = (sqrt(th/(pi/2)), td/(pi/2), sin 2pd, cos 2pd): cos_i cos_o = cos^2 th cos^2 td
-    - sin^2 th sin^2 td cos^2 pd, and cos^2 pd = (1 + cos 2pd) / 2.
-    """
-    x = np.asarray(x, np.float64)
-    th = x[:, 0] ** 2 * (np.pi / 2)
-    td = x[:, 1] * (np.pi / 2)
-    cos2pd = 0.5 * (1.0 + x[:, 3])
-    cc = (np.cos(th) * np.cos(td)) ** 2 - (np.sin(th) * np.sin(td)) ** 2 * cos2pd
-    return (WEIGHT_FLOOR + np.clip(cc, 0.0, 1.0)).astype(np.float32)
 
 
 # --------------------------------------------------------------------------------- quantization
