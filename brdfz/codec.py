@@ -20,7 +20,18 @@ class EncodeSettings:
     refine: bool = True
     refine_iterations: int = RefineSettings.iterations
     refine_points: int = RefineSettings.points
-    refine_weighting: str = RefineSettings.weighting
+    # None: "render" in latent mode (what the stored latent is judged by), "uniform" in mainnet
+    # mode, where z only starts a fine-tuning on the plain mapped-domain error. A render-weighted
+    # start cost the mainnet 0.5 / 0.4 / 0.6 dB (default / Grace / Uffizi) on the 19 RGL files
+    # (44.45 / 47.10 / 44.94 vs 44.94 / 47.48 / 45.51; commit 71a1a9c, where mainnet mode used it,
+    # `python benchmarks/run_reference_bench.py --only <the 19 RGL names> --methods brdfz-mainnet`).
+    refine_weighting: str | None = None
+
+    @property
+    def weighting(self) -> str:
+        if self.refine_weighting is not None:
+            return self.refine_weighting
+        return "uniform" if self.mode == "mainnet" else RefineSettings.weighting
     fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
     seed: int = 0
     mainnet_dtype: str = "float16"
@@ -30,7 +41,7 @@ class EncodeSettings:
         d = {"mode": self.mode, "refine": self.refine, "seed": self.seed}
         if self.refine:
             d.update(refine_iterations=self.refine_iterations, refine_points=self.refine_points,
-                     refine_weighting=self.refine_weighting)
+                     refine_weighting=self.weighting)
         if self.fraction < 1:
             d["fraction"] = self.fraction
         if self.mode == "mainnet":
@@ -65,7 +76,7 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         t1 = time.perf_counter()
         z, hist = refine_latent(runtime.decode_mapped, x, y, mu, logvar,
                                 RefineSettings(settings.refine_iterations, settings.refine_points,
-                                               seed=settings.seed, weighting=settings.refine_weighting))
+                                               seed=settings.seed, weighting=settings.weighting))
         seconds["refine"] = time.perf_counter() - t1
         if hist[0] > 0:
             meta_errors["refine_energy_ratio"] = float(hist[-1] / hist[0])

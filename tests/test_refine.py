@@ -100,3 +100,14 @@ def test_cli_records_the_weighting_and_rejects_unknown_ones(tmp_path):
     assert r.exit_code == 2 and "linear" in r.output
     assert not (tmp_path / "x.brdfz").exists()
     assert json.dumps(entry.metadata)  # metadata stays plain JSON
+
+
+def test_default_weighting_depends_on_the_mode():
+    from brdfz.codec import EncodeSettings
+
+    assert EncodeSettings().weighting == "render"
+    assert EncodeSettings().to_dict()["refine_weighting"] == "render"
+    # mainnet: z only starts a fine-tuning on the plain mapped-domain error
+    assert EncodeSettings(mode="mainnet").weighting == "uniform"
+    assert EncodeSettings(mode="mainnet", refine_weighting="render").weighting == "render"
+    assert "refine_weighting" not in EncodeSettings(refine=False).to_dict()

@@ -31,8 +31,9 @@ def _default_output(path: str, new_ext: str) -> str:
               help="Refine the encoder's latent on the input's own observations.")
 @click.option("--iterations", type=click.IntRange(1, 100), default=8, show_default=True,
               help="Refinement iterations (Levenberg-Marquardt).")
-@click.option("--refine-weighting", type=click.Choice(["render", "uniform"]), default="render", show_default=True,
-              help="Refinement error weights: render = what a rendering sees (cos_i cos_o); uniform = every entry alike.")
+@click.option("--refine-weighting", type=click.Choice(["render", "uniform"]), default=None,
+              help="Refinement error weights: render = what a rendering sees (cos_i cos_o), the latent "
+                   "default; uniform = every entry alike, the mainnet default.")
 @click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "int8", "float32"]), default="float16",
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,

@@ -11,9 +11,11 @@ a small step gives the exact local slope. Only ONNX Runtime and numpy are needed
 Weights w_i (normalized to mean 1, so sigma_err keeps its meaning): ``"render"`` (the default)
 is ``brdfz.features.render_weight``, floor + cos theta_i cos theta_o, what a rendering sees of
 each entry; ``"uniform"`` is the plain mapped-domain error the decoder was trained on. A 7-D
-latent cannot fit every entry, so the weighting decides which errors it gives up: measured with
-the shipped model on 6 held-out tables (``benchmarks/results/2026-12-15-refine-weighting.md``),
-render weighting raised the mean rendering PSNR of the refined latent by 2.1 dB over uniform.
+latent cannot fit every entry, so the weighting decides which errors it gives up. Measured with
+the shipped model (``python benchmarks/refine_weighting.py --held-out --rgl``, results in
+``benchmarks/results/2026-12-15-refine-weighting.md``), render weighting raised the rendering PSNR
+of the refined latent over uniform weighting by 1.9 / 1.6 / 1.4 dB (default / Grace / Uffizi) on
+the 18 held-out tables and by 0.4 / 0.2 / 0.4 dB on the 19 RGL files.
 """
 
 from __future__ import annotations
