@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Latent refinement weighting: encoder mean alone vs refinement with each error weighting.
 
-    python benchmarks/refine_weighting.py [--held-out] [--rgl] [--only a,b] [--fraction F] --name STEM
+    python benchmarks/refine_weighting.py [FILES...] [--held-out] [--rgl] [--only a,b] --name STEM
 
 Each variant runs the real encode path (``brdfz.codec.encode_observations``) with the shipped
 model and differs only in ``EncodeSettings``: ``latent-plain`` (no refinement), ``latent-uniform``
@@ -49,6 +49,7 @@ def variant(name: str, settings: dict, fraction: float):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("inputs", nargs="*", help="MERL .binary / RGL .bsdf files")
     ap.add_argument("--held-out", action="store_true", help="the 18 held-out reference tables (cache)")
     ap.add_argument("--rgl", action="store_true", help="the 19 RGL .bsdf files of ../shared")
     ap.add_argument("--only", default="", help="comma-separated reference table names (cache)")
@@ -59,7 +60,7 @@ def main():
 
     ref = cache_dir("reference")
     names = [n for n in args.only.split(",") if n] + (list(HELD_OUT) if args.held_out else [])
-    inputs = [os.path.join(ref, n + ".binary") for n in names]
+    inputs = list(args.inputs) + [os.path.join(ref, n + ".binary") for n in names]
     if args.rgl:
         inputs += [os.path.join(shared_path("data", "rgl") or "../shared/data/rgl", n + ".bsdf") for n in RGL_MEASURED]
     missing = [p for p in inputs if not os.path.exists(p)]

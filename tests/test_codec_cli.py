@@ -32,9 +32,18 @@ def brdfz(*args, input=None):
                           capture_output=True, timeout=600)
 
 
-def log_rmse(a, b):
+def log_rmse(a, b, weighted: bool = False):
+    """RMSE of log(1 + f_r) above the horizon; ``weighted``: by render_weight (floor + cos_i cos_o)."""
+    from brdfz.brdf import merl_grid_angles
+    from brdfz.features import angle_features, render_weight
+
     m = merl_geometric_mask()
-    return float(np.sqrt(np.mean((np.log1p(a.rgb[m]) - np.log1p(b.rgb[m])) ** 2)))
+    se = np.mean((np.log1p(a.rgb[m]) - np.log1p(b.rgb[m])) ** 2, axis=1)
+    w = np.ones_like(se)
+    if weighted:
+        th, td, pd = merl_grid_angles()
+        w = render_weight(angle_features(th[m], td[m], pd[m])).astype(np.float64)
+    return float(np.sqrt(np.sum(w * se) / np.sum(w)))
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +69,11 @@ def test_decode_reproduces_the_table(work, encoded, tmp_path):
     dec, ref = read_merl(str(out)), read_merl(str(work / "ggx-red-plastic.binary"))
     assert np.array_equal(dec.valid, merl_geometric_mask())
     assert np.all(dec.stored[~dec.valid] == -1.0)
-    assert log_rmse(dec, ref) < 0.25
+    # The default (render-weighted) refinement gives up entries a rendering hardly sees: 0.28
+    # over all entries (0.22 with --refine-weighting uniform), 0.12 weighted by cos_i cos_o.
+    # A decode bug (wrong bins, scale or mapping) gives errors above 1.
+    assert log_rmse(dec, ref) < 0.3
+    assert log_rmse(dec, ref, weighted=True) < 0.15
 
 
 def test_encoding_is_deterministic(work, encoded, tmp_path):
