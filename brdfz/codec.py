@@ -11,7 +11,7 @@ import numpy as np
 from .brdf import MerlTable, Observations
 from .errors import BrdfzError, ModelError
 from .runtime.model import NPRuntime, observation_arrays
-from .runtime.refine import RefineSettings, refine_latent
+from .runtime.refine import WEIGHTINGS, RefineSettings, refine_latent
 
 
 @dataclass
@@ -26,16 +26,16 @@ class EncodeSettings:
     # (44.45 / 47.10 / 44.94 vs 44.94 / 47.48 / 45.51; commit 71a1a9c, where mainnet mode used it,
     # `python benchmarks/run_reference_bench.py --only <the 19 RGL names> --methods brdfz-mainnet`).
     refine_weighting: str | None = None
+    fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
+    seed: int = 0
+    mainnet_dtype: str = "float16"
+    finetune_steps: int = 1000
 
     @property
     def weighting(self) -> str:
         if self.refine_weighting is not None:
             return self.refine_weighting
         return "uniform" if self.mode == "mainnet" else RefineSettings.weighting
-    fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
-    seed: int = 0
-    mainnet_dtype: str = "float16"
-    finetune_steps: int = 1000
 
     def to_dict(self) -> dict:
         d = {"mode": self.mode, "refine": self.refine, "seed": self.seed}
@@ -62,6 +62,8 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
 
     if not 0 < settings.fraction <= 1:
         raise BrdfzError(f"fraction must be in (0, 1], got {settings.fraction}")
+    if settings.weighting not in WEIGHTINGS:
+        raise BrdfzError(f"unknown refinement weighting {settings.weighting!r} (one of {', '.join(WEIGHTINGS)})")
     if settings.fraction < 1:
         obs = obs.random_fraction(settings.fraction, seed=settings.seed)
     x, y = observation_arrays(obs)

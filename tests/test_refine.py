@@ -111,3 +111,12 @@ def test_default_weighting_depends_on_the_mode():
     assert EncodeSettings(mode="mainnet").weighting == "uniform"
     assert EncodeSettings(mode="mainnet", refine_weighting="render").weighting == "render"
     assert "refine_weighting" not in EncodeSettings(refine=False).to_dict()
+
+
+def test_library_rejects_an_unknown_weighting_with_a_typed_error(runtime):
+    from brdfz.codec import EncodeSettings, encode_observations
+    from brdfz.errors import BrdfzError
+
+    obs = cached_analytic_table("lambert-white").to_observations()
+    with pytest.raises(BrdfzError, match="weighting 'linear'"):
+        encode_observations(obs, runtime, EncodeSettings(refine_weighting="linear"))
