@@ -13,9 +13,9 @@ Encoding (``brdfz encode --mode mainnet``, :func:`mainnet_from_latent`):
    (``FINETUNE_POINTS``), mini-batches of ``BATCH`` drawn from it, cosine-decayed learning rate.
    The loss is the plain mean squared error in the mapped domain (the NP's own training loss).
    Weightings toward what a rendering sees were tried on analytic materials (w = cos_i cos_o,
-   see :func:`brdfz.features.render_weight`, and w growing with the mapped value to favour highlights): both
-   gave lower rendering PSNR than the unweighted loss at 300 steps (-2.5 and -1 dB on average),
-   so they are not the default (``finetune_layers(weights=...)`` accepts any).
+   see :func:`brdfz.features.render_weight`, and w growing with the mapped value to favour
+   highlights): both gave lower rendering PSNR than the unweighted loss at 300 steps (-2.5 and
+   -1 dB on average), so they are not the default (``finetune_layers(weights=...)`` accepts any).
    The start is the hyperNet output unless a generic random mainNet already fits better.
    The last ``QAT_FRACTION`` of the steps are quantization-aware (straight-through): the
    forward pass uses the weights rounded to the storage dtype, the update goes to float32
