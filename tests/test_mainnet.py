@@ -11,6 +11,7 @@ from brdfz.corpus.analytic import ANALYTIC_MATERIALS
 from brdfz.features import angle_features, map_values
 from brdfz.geometry import cos_terms
 from brdfz.runtime import mainnet as M
+from brdfz.runtime.mainnet import decode as MD, encode as ME
 from brdfz.brdf import merl_geometric_mask
 from brdfz.runtime.model import merl_grid_features, table_from_mapped
 
@@ -160,7 +161,7 @@ def test_float32_mapping_matches_table_from_mapped(rng):
     y = (rng.random((merl_grid_features().shape[0], 3)) * 5.5).astype(np.float32)
     y[:10] = -1.0
     y[10] = 40.0  # overflows to inf: the entry becomes missing, as in table_from_mapped
-    a = M._stored_from_mapped32(y.copy())
+    a = MD._stored_from_mapped32(y.copy())
     with np.errstate(over="ignore"):
         b = table_from_mapped(y).stored[merl_geometric_mask()]
     assert np.array_equal(a[:11], b[:11])  # exact zeros, and the missing row
@@ -194,7 +195,7 @@ class _Settings:
 def test_unusable_hypernet_output_falls_back_to_a_generic_start(monkeypatch):
     x, y = analytic_points("ggx-gold", 4000, seed=2)
     wild = [(W * 1e6, b * 1e6) for W, b in random_layers(M.DEFAULT_WIDTHS, 6)]  # float16 overflows
-    monkeypatch.setattr(M, "hypernet_layers", lambda runtime, z: wild)
+    monkeypatch.setattr(ME, "hypernet_layers", lambda runtime, z: wild)
     layers, info = M.mainnet_from_latent(None, np.zeros(7, np.float32), x, y, _Settings())
     assert info["finetune_from_hypernet"] == 0 and "hypernet_mapped_rmse" not in info
     assert np.all(np.isfinite(M.flatten_layers(layers))) and info["mainnet_mapped_rmse"] < 1.0
@@ -208,7 +209,7 @@ def test_decode_pipeline_failure_is_raised_not_swallowed(monkeypatch):
         calls.append(1)
         raise MemoryError("simulated")
 
-    monkeypatch.setattr(M, "_stored_from_mapped32", broken)
+    monkeypatch.setattr(MD, "_stored_from_mapped32", broken)
     with pytest.raises(MemoryError, match="simulated"):
         M.decode_mainnet_table(random_layers(M.DEFAULT_WIDTHS, 5), threads=2)
     assert len(calls) == 1  # the first failure stops the mapping work

@@ -1,0 +1,41 @@
+"""Standalone per-BRDF mainNets, one idea per module:
+
+- :mod:`.network`: parameter layout, flat <-> layers, starting weights, numpy evaluation;
+- :mod:`.sampling`: random angles / features over the MERL domain, a source's own interpolant;
+- :mod:`.quantization`: storage rounding (float32, float16, int8, int8c), exact and for QAT;
+- :mod:`.finetune`: Adam fine-tuning (torch or numpy), quantization-aware final steps;
+- :mod:`.threads`: keeping those tiny products on one thread;
+- :mod:`.encode`: hyperNet -> fine-tune -> stored network (``brdfz encode --mode mainnet``);
+- :mod:`.decode`: ONNX Runtime evaluation and the dense MERL table decode.
+
+The names below are importable from ``brdfz.runtime.mainnet`` as before the split.
+"""
+
+from .decode import TABLE_CHUNK, decode_mainnet_table, mainnet_eval_onnx, mainnet_graph_path
+from .encode import (
+    EVAL_POINTS, EXTRAPOLATION_MARGIN, FALLBACK_PRIOR_POINTS, FINETUNE_POINTS, INTERPOLANT_POINTS,
+    PRIOR_POINTS, PRIOR_WEIGHT, hypernet_layers, mainnet_from_latent, mainnet_widths,
+)
+from .finetune import (
+    ADAM_BETAS, ADAM_EPS, BATCH, LR, MIN_LR_RATIO, QAT_FRACTION, QAT_FRACTIONS, WARMUP, finetune_layers,
+    loss_and_grads, lr_at, mapped_rmse, qat_fraction,
+)
+from .network import (
+    DECODE_CHUNK, DEFAULT_WIDTHS, flatten_layers, init_layers, layer_shapes, mainnet_eval_numpy,
+    param_count, unflatten_params, widths_of,
+)
+from .quantization import DTYPES, qat_round, qat_round_torch, quantize_layers
+from .sampling import interpolant_points, uniform_angles, uniform_features
+from .threads import SingleThreaded, torch_available
+
+__all__ = [
+    "TABLE_CHUNK", "decode_mainnet_table", "mainnet_eval_onnx", "mainnet_graph_path", "EVAL_POINTS",
+    "EXTRAPOLATION_MARGIN", "FALLBACK_PRIOR_POINTS", "FINETUNE_POINTS", "INTERPOLANT_POINTS",
+    "PRIOR_POINTS", "PRIOR_WEIGHT", "hypernet_layers", "mainnet_from_latent", "mainnet_widths",
+    "ADAM_BETAS", "ADAM_EPS", "BATCH", "LR", "MIN_LR_RATIO", "QAT_FRACTION", "QAT_FRACTIONS", "WARMUP",
+    "finetune_layers", "loss_and_grads", "lr_at", "mapped_rmse", "qat_fraction", "DECODE_CHUNK",
+    "DEFAULT_WIDTHS", "flatten_layers", "init_layers", "layer_shapes", "mainnet_eval_numpy",
+    "param_count", "unflatten_params", "widths_of", "DTYPES", "qat_round", "qat_round_torch",
+    "quantize_layers", "interpolant_points", "uniform_angles", "uniform_features", "SingleThreaded",
+    "torch_available",
+]

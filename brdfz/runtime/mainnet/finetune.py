@@ -1,0 +1,188 @@
+"""Fine-tuning a mainNet on observations: Adam on mini-batches of a fixed subset, cosine-decayed
+learning rate, plain (or weighted) mapped-domain MSE, and quantization-aware final steps.
+
+Quantization-aware training: the last ``qat_fraction(dtype)`` of the steps run the forward pass on
+the weights rounded to the storage dtype (:func:`.quantization.qat_round`) and apply the gradient
+to the float32 weights (straight-through estimator), so the stored network is the one that was
+fitted. It starts from any mainNet (hyperNet output, a generic random start, an earlier fit).
+
+Two backends follow the same algorithm and mini-batch sequence: torch when it can be imported
+(BRDFZ_NO_TORCH=1 forces numpy) and numpy (vectorized forward/backward, Adam as torch implements
+it). Each is deterministic for a seed; they agree to float32 rounding, not bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...errors import BrdfzError
+from .network import mainnet_eval_numpy
+from .quantization import qat_round, qat_round_torch
+from .threads import SingleThreaded, torch_available
+
+BATCH = 4096  # mini-batch per Adam step, drawn from the fine-tuning subset
+LR = 1e-2  # peak Adam learning rate (cosine decay to LR * MIN_LR_RATIO)
+MIN_LR_RATIO = 0.05
+WARMUP = 10  # steps of linear warm-up: keeps the first Adam steps from wrecking a good init
+ADAM_BETAS = (0.9, 0.999)
+ADAM_EPS = 1e-8
+# Last fraction of the steps trained through the storage rounding. int8 rounding errors are about
+# 30x those of float16 (1/254 of a tensor's or column's largest weight vs 2^-11 relative), so the
+# int8 dtypes get half of the steps to adapt to them.
+QAT_FRACTION = 0.25
+QAT_FRACTIONS = {"float32": 0.0, "float16": QAT_FRACTION, "int8": 0.5, "int8c": 0.5}
+
+
+def qat_fraction(dtype: str) -> float:
+    return QAT_FRACTIONS.get(dtype, QAT_FRACTION)
+
+
+def loss_and_grads(layers, x, y, w=None):
+    """Weighted MSE L = sum_i w_i ||mlp(x_i) - y_i||^2 / (C sum_i w_i) and dL/d(W, b) per layer.
+
+    Computed in the layers' dtype (float64 inputs give float64 gradients: the gradient check).
+    """
+    dt = np.result_type(*(np.asarray(W).dtype for W, _ in layers))
+    x = np.asarray(x, dt)
+    y = np.asarray(y, dt)
+    n, c = y.shape
+    w = np.ones(n, dt) if w is None else np.asarray(w, dt)
+    acts = [x]
+    h = x
+    for W, b in layers:
+        h = h @ W
+        h += b
+        np.maximum(h, 0, out=h)
+        acts.append(h)
+    r = acts[-1] - y
+    wn = w / (c * w.sum())
+    loss = float(np.sum(wn[:, None] * r * r))
+    g = (2 * wn)[:, None] * r  # dL/da_L
+    grads = [None] * len(layers)
+    for i in range(len(layers) - 1, -1, -1):
+        g = g * (acts[i + 1] > 0)  # through the ReLU (derivative 0 at 0, as torch)
+        gW = acts[i].T @ g
+        gb = g.sum(axis=0)
+        grads[i] = (gW, gb)
+        if i:
+            g = g @ layers[i][0].T
+    return loss, grads
+
+
+class _NumpyAdam:
+    """torch.optim.Adam's update, on a list of arrays (same formula, same defaults)."""
+
+    def __init__(self, params):
+        self.m = [np.zeros_like(p) for p in params]
+        self.v = [np.zeros_like(p) for p in params]
+        self.t = 0
+
+    def step(self, params, grads, lr):
+        b1, b2 = ADAM_BETAS
+        self.t += 1
+        bc1 = 1 - b1 ** self.t
+        bc2s = math.sqrt(1 - b2 ** self.t)
+        for p, g, m, v in zip(params, grads, self.m, self.v):
+            m *= b1
+            m += (1 - b1) * g
+            v *= b2
+            v += (1 - b2) * (g * g)
+            denom = np.sqrt(v) / bc2s + ADAM_EPS
+            p -= (lr / bc1) * m / denom
+
+
+def lr_at(step: int, steps: int, lr: float = LR) -> float:
+    if step < WARMUP:
+        return lr * (step + 1) / (WARMUP + 1)
+    t = (step - WARMUP) / max(1, steps - WARMUP)
+    return lr * (MIN_LR_RATIO + (1 - MIN_LR_RATIO) * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
+
+
+def _batches(n: int, steps: int, batch: int, seed: int):
+    """Indices of each step's mini-batch into the fine-tuning subset (both backends use these)."""
+    rng = np.random.default_rng([seed, 77])
+    if batch >= n:
+        return [None] * steps
+    return [rng.integers(0, n, batch) for _ in range(steps)]
+
+
+def _finetune_numpy(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from):
+    params = [np.array(t, np.float32) for W, b in layers for t in (W, b)]
+    adam = _NumpyAdam(params)
+    history = []
+    for step, idx in enumerate(_batches(x.shape[0], steps, batch, seed)):
+        xb, yb, wb = (x, y, w) if idx is None else (x[idx], y[idx], w[idx])
+        pairs = [(params[2 * i], params[2 * i + 1]) for i in range(len(params) // 2)]
+        if qat_dtype != "float32" and step >= qat_from:
+            pairs = [(qat_round(W, qat_dtype, True), qat_round(b, qat_dtype, False)) for W, b in pairs]
+        loss, grads = loss_and_grads(pairs, xb, yb, wb)
+        adam.step(params, [t for gw, gb in grads for t in (gw, gb)], lr_at(step, steps, lr))
+        history.append(loss)
+    return [(params[2 * i], params[2 * i + 1]) for i in range(len(params) // 2)], history
+
+
+def _finetune_torch(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from):
+    import torch
+
+    params = [torch.tensor(np.array(t, np.float32), requires_grad=True) for W, b in layers for t in (W, b)]
+    opt = torch.optim.Adam(params, lr=lr, betas=ADAM_BETAS, eps=ADAM_EPS)
+    xt, yt, wt = torch.from_numpy(x), torch.from_numpy(y), torch.from_numpy(w)
+    history = []
+    for step, idx in enumerate(_batches(x.shape[0], steps, batch, seed)):
+        if idx is None:
+            xb, yb, wb = xt, yt, wt
+        else:
+            it = torch.from_numpy(idx)
+            xb, yb, wb = xt[it], yt[it], wt[it]
+        qat = qat_dtype != "float32" and step >= qat_from
+        h = xb
+        for i in range(len(params) // 2):
+            W, b = params[2 * i], params[2 * i + 1]
+            if qat:  # straight-through: forward on rounded weights, gradient to the float ones
+                W = W + (qat_round_torch(W, qat_dtype, True) - W).detach()
+                b = b + (qat_round_torch(b, qat_dtype, False) - b).detach()
+            h = torch.relu(h @ W + b)
+        wn = wb / (yb.shape[1] * wb.sum())
+        loss = (wn[:, None] * (h - yb) ** 2).sum()
+        for g in opt.param_groups:
+            g["lr"] = lr_at(step, steps, lr)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        history.append(float(loss.detach()))
+    out = [p.detach().numpy().copy() for p in params]
+    return [(out[2 * i], out[2 * i + 1]) for i in range(len(out) // 2)], history
+
+
+def finetune_layers(layers, x, y, steps: int, seed: int = 0, weights=None, lr: float = LR,
+                    batch: int = BATCH, qat_dtype: str = "float32", backend: str = "auto",
+                    qat_fraction_: float | None = None):
+    """Fine-tune a mainNet on (x, y) with Adam; returns (float32 layers, loss per step).
+
+    ``weights`` (N,) default to 1 (plain mapped-domain MSE); ``backend`` is "auto" (torch if importable,
+    else numpy; BRDFZ_NO_TORCH=1 forces numpy), "torch" or "numpy". The last ``qat_fraction_``
+    (default :func:`qat_fraction` of ``qat_dtype``) of the steps train through ``qat_dtype``
+    rounding when it is not float32.
+    """
+    x = np.ascontiguousarray(x, np.float32)
+    y = np.ascontiguousarray(y, np.float32)
+    w = np.ones(x.shape[0], np.float32) if weights is None else np.ascontiguousarray(weights, np.float32)
+    layers = [(np.asarray(W, np.float32), np.asarray(b, np.float32)) for W, b in layers]
+    if steps <= 0:
+        return [(W.copy(), b.copy()) for W, b in layers], []
+    if backend == "auto":
+        backend = "torch" if torch_available() else "numpy"
+    frac = qat_fraction(qat_dtype) if qat_fraction_ is None else float(qat_fraction_)
+    qat_from = steps - int(round(frac * steps)) if qat_dtype != "float32" else steps
+    run = {"torch": _finetune_torch, "numpy": _finetune_numpy}.get(backend)
+    if run is None:
+        raise BrdfzError(f"unknown fine-tuning backend {backend!r}")
+    with SingleThreaded(backend == "torch"):
+        return run(layers, x, y, w, int(steps), seed, lr, batch, qat_dtype, qat_from)
+
+
+def mapped_rmse(layers, x, y) -> float:
+    d = mainnet_eval_numpy(layers, x).astype(np.float64) - np.asarray(y, np.float64)
+    return float(np.sqrt(np.mean(d * d)))
