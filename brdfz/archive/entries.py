@@ -14,7 +14,7 @@ import numpy as np
 
 from . import layout as L
 from .errors import InvalidEntryError
-from .mainnet import decode_weights, encode_weights, param_count, quantize_int8, quantize_int8_columns
+from .mainnet import decode_weights, encode_weights, param_count, quantize_int8
 from .metadata import SchemaViolation, encode_metadata
 
 
@@ -202,16 +202,16 @@ class MainnetEntry(_Entry):
     @property
     def quantized(self) -> list[dict]:
         """Per tensor, in storage order: {"tensor": "W1"|"b1"|..., "shape", "values" (stored dtype),
-        "scale" (int8: one float32; int8c weights: float16 per column)}."""
+        "scale" (int8, and mixed weights after the first layer: one float32 per tensor)}."""
         out = []
         for i, (W, b) in enumerate(self.stored_layers()):
             for label, t in ((f"W{i + 1}", W), (f"b{i + 1}", b)):
                 item = {"tensor": label, "shape": t.shape}
                 if self.dtype == "int8":
                     item["scale"], item["values"] = quantize_int8(t)
-                elif self.dtype == "int8c" and t.ndim == 2:
-                    item["scale"], item["values"] = quantize_int8_columns(t)
-                elif self.dtype == "int8c":
+                elif self.dtype == "mixed" and t.ndim == 2 and i > 0:
+                    item["scale"], item["values"] = quantize_int8(t)
+                elif self.dtype == "mixed":
                     item["values"] = t.astype("float16")
                 else:
                     item["values"] = t.astype(self.dtype)

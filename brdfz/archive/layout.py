@@ -28,9 +28,9 @@ KIND_NAMES = {KIND_LATENT: "latent", KIND_MAINNET: "mainnet", KIND_MODEL: "model
 # --- Kind bodies -------------------------------------------------------------------------------
 LATENT_FIXED_SIZE = 34  # dim 1, model name length 1, sha256 32
 MAINNET_ARCH_V1 = 1
-DTYPE_CODES = {"float32": 1, "float16": 2, "int8": 3, "int8c": 4}  # int8c: format 2.0
+DTYPE_CODES = {"float32": 1, "float16": 2, "int8": 3, "mixed": 4}  # mixed: format 2.0
 DTYPE_NAMES = {v: k for k, v in DTYPE_CODES.items()}
-DTYPE_SIZES = {"float32": 4, "float16": 2, "int8": 1, "int8c": 1}  # bytes per weight
+DTYPE_SIZES = {"float32": 4, "float16": 2, "int8": 1, "mixed": 1}  # bytes per weight
 MODEL_FORMAT_ONNX = 1
 MODEL_FIXED_SIZE = 33  # format 1, sha256 32
 

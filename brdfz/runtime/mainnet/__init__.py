@@ -2,7 +2,7 @@
 
 - :mod:`.network`: parameter layout, flat <-> layers, starting weights, numpy evaluation;
 - :mod:`.sampling`: random angles / features over the MERL domain, a source's own interpolant;
-- :mod:`.quantization`: storage rounding (float32, float16, int8, int8c), exact and for QAT;
+- :mod:`.quantization`: storage rounding (float32, float16, int8, mixed), exact and for QAT;
 - :mod:`.finetune`: Adam fine-tuning (torch or numpy), quantization-aware final steps;
 - :mod:`.threads`: keeping those tiny products on one thread;
 - :mod:`.encode`: hyperNet -> fine-tune -> stored network (``brdfz encode --mode mainnet``);

@@ -5,13 +5,16 @@ Storage dtypes (spec/FORMAT.md, "mainnet entries"):
 
 - ``float32``, ``float16``: every tensor as such;
 - ``int8``: every tensor (weights and biases) as int8 with one float32 scale per tensor;
-- ``int8c`` (format 2.0): weights as int8 with one float16 scale per output channel (a column of
-  W), biases as float16: a mixed int8/fp16 network, 2,556 payload bytes for the default widths
-  (float16: 4,518; int8: 2,299).
+- ``mixed`` (format 2.0): the first layer float16; the other layers' weights int8 with one float32
+  scale per tensor, all biases float16: 2,438 payload bytes for the default widths (float16:
+  4,518; int8: 2,299). The first layer is the one that int8 hurts: on the fp16 entry of
+  aluminium (NBRDF MERL), rounding only W1/b1 to per-tensor int8 raised the mapped RMSE from
+  0.0224 to 0.0370, rounding any one other layer to at most 0.0247 (``benchmarks/mainnet_quantization.py``
+  reports the rendering effect).
 
 Quantization-aware training (``finetune.finetune_layers(qat_dtype=...)``) rounds the weights with
 :func:`qat_round` in the forward pass and passes the gradient straight through to the float32
-weights; the scale follows the weights (max |w| / 127 per tensor or column), as the archive
+weights; the scale follows the weights (max |w| / 127 per tensor), as the archive
 writer's canonical scale does to float32 rounding.
 """
 
@@ -22,7 +25,7 @@ import numpy as np
 from ...errors import BrdfzError
 from .network import widths_of
 
-DTYPES = ("float32", "float16", "int8", "int8c")
+DTYPES = ("float32", "float16", "int8", "mixed")
 INT8_FLUSH = 2.0 ** -100
 
 
@@ -49,29 +52,31 @@ def _round_int8(t: np.ndarray, axis) -> np.ndarray:
     return np.where(ok, np.clip(np.rint(t / s), -127, 127) * s, 0).astype(np.float32)
 
 
-def qat_round(t: np.ndarray, dtype: str, is_weight: bool) -> np.ndarray:
-    """Fast storage rounding of one tensor (numpy), used inside quantization-aware steps."""
+def _as_float16(dtype: str, is_weight: bool, layer: int) -> bool:
+    return dtype == "float16" or (dtype == "mixed" and (layer == 0 or not is_weight))
+
+
+def qat_round(t: np.ndarray, dtype: str, is_weight: bool, layer: int = 0) -> np.ndarray:
+    """Fast storage rounding of one tensor (numpy) of layer ``layer`` (0-based), used inside
+    quantization-aware steps."""
     if dtype == "float32":
         return t
-    if dtype == "float16" or (dtype == "int8c" and not is_weight):
+    if _as_float16(dtype, is_weight, layer):
         with np.errstate(over="ignore"):
             return np.clip(t, -65504, 65504).astype(np.float16).astype(np.float32)
-    if dtype == "int8c":
-        return _round_int8(t, 0)
     return _round_int8(t, None)
 
 
-def qat_round_torch(t, dtype: str, is_weight: bool):
+def qat_round_torch(t, dtype: str, is_weight: bool, layer: int = 0):
     """:func:`qat_round` in torch (no gradient through it: the caller applies the straight-through
     estimator ``t + (qat_round_torch(t) - t).detach()``)."""
     import torch
 
     if dtype == "float32":
         return t
-    if dtype == "float16" or (dtype == "int8c" and not is_weight):
+    if _as_float16(dtype, is_weight, layer):
         return t.clamp(-65504, 65504).half().float()
-    m = t.detach().abs()
-    m = m.amax(dim=0, keepdim=True) if dtype == "int8c" else m.max()
+    m = t.detach().abs().max()
     ok = m >= INT8_FLUSH
     s = torch.where(ok, m / 127.0, torch.ones_like(m))
     q = torch.clamp(torch.round(t / s), -127, 127) * s
