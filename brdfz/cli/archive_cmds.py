@@ -68,6 +68,11 @@ def info_cmd(file, as_json):
     arc = _read(file)
     sizes = _sizes(arc)
     entries = [entry_info(arc, e, s) for e, s in zip(arc.entries, sizes)]
+    from ..edit.albedo import energy_info, energy_line  # the energy check (paper Eq. 17)
+
+    for e, d in zip(arc.entries, entries):
+        if d["kind"] in ("latent", "mainnet"):
+            d.update(energy_info(e, arc))
     total = 20 + sum(sizes)
     doc = {"path": file, "format": "brdfz", "format_version": "%d.%d" % arc.version, "file_bytes": total,
            "entry_count": len(arc), "self_contained": arc.is_self_contained(), "entries": entries}
@@ -95,6 +100,8 @@ def info_cmd(file, as_json):
             click.echo(f"    used by:   {', '.join(d['used_by']) or '(no latent entry)'}")
         else:
             click.echo(f"    body:      {d['body_bytes']:,} bytes")
+        if "albedo_max" in d:
+            click.echo(f"    energy:    {energy_line(d)}")
         if d["metadata"]:
             click.echo("    metadata:")
             for k in sorted(d["metadata"]):

@@ -18,6 +18,8 @@ COMMAND_MODULES = (
     "brdfz.cli.train_cmd",
     "brdfz.cli.hypernet_cmd",
     "brdfz.cli.bench_cmd",
+    "brdfz.cli.render_cmd",
+    "brdfz.cli.edit_cmds",
 )
 
 

@@ -1,0 +1,228 @@
+"""``brdfz explore``: a static site (open index.html from disk) that maps a library's latent space.
+
+The page shows the latent entries of one model as a 2-D map (the first two principal components
+of their latents; the paper's Fig. 20), each entry as a small rendered sphere framed in the colour
+of its energy (maximum directional albedo, ``albedo``). Clicking an entry shows it, its nearest
+entries by latent distance (with the rendering PSNR between the spheres) and a slider that blends
+it with a chosen neighbour through precomputed steps of the latent interpolation.
+
+Everything is computed here, once: no server and no decoding in the browser. The cost is point
+evaluations of the decoder: one thumbnail sphere per entry and per interpolation step (48 x 48
+under 8 lights: about 9,700 points; blend steps 32 x 32: about 4,300), and the albedo quadrature (2,304 points) per entry; never a
+full table. The data sit in index.html (one JSON block), the images in thumbs/ and steps/.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from ..errors import BrdfzError, OutputExistsError
+from .albedo import directional_albedo
+from .neighbours import nearest
+from .render import THUMB_LIGHTS, THUMB_RESOLUTION, PointSphere, rendering_psnr, thumbnail_png
+
+MARKER = ".brdfz-explorer"
+STEP_RESOLUTION = 32
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+@dataclass
+class ExploreSettings:
+    neighbours: int = 6  # shown per entry
+    pair_neighbours: int = 2  # interpolations precomputed from each entry to its nearest ones
+    steps: int = 3  # intermediate steps of each interpolation (t = 1/(steps+1), ...)
+    resolution: int = THUMB_RESOLUTION
+    lights: int = THUMB_LIGHTS
+    step_resolution: int = STEP_RESOLUTION  # blend steps: smaller spheres (4,300 points each)
+
+
+def pca_2d(Z: np.ndarray):
+    """First two principal components of the rows of Z: (coordinates (N, 2), explained ratio (2,)).
+
+    Signs fixed so that each component's largest-magnitude loading is positive (deterministic).
+    """
+    Z = np.asarray(Z, np.float64)
+    C = Z - Z.mean(axis=0)
+    if Z.shape[0] < 2 or not np.any(C):
+        return np.zeros((Z.shape[0], 2)), np.zeros(2)
+    _, s, vt = np.linalg.svd(C, full_matrices=False)
+    vt = vt[:2]
+    for i in range(vt.shape[0]):
+        if vt[i, np.argmax(np.abs(vt[i]))] < 0:
+            vt[i] = -vt[i]
+    xy = C @ vt.T
+    if xy.shape[1] < 2:
+        xy = np.concatenate([xy, np.zeros((xy.shape[0], 2 - xy.shape[1]))], axis=1)
+    var = s ** 2
+    ratio = var[:2] / var.sum() if var.sum() > 0 else np.zeros(2)
+    return xy, np.pad(ratio, (0, 2 - ratio.size))
+
+
+def library_latents(archive):
+    """The latent entries of the model most of the library's latents use; others with a reason."""
+    from ..archive import LatentEntry, ModelEntry
+
+    lat = [e for e in archive.entries if isinstance(e, LatentEntry)]
+    if not lat:
+        raise BrdfzError("the library holds no latent entry (explore maps a model's latent space)")
+    counts: dict = {}
+    for e in lat:
+        counts[bytes(e.model_hash)] = counts.get(bytes(e.model_hash), 0) + 1
+    best = max(counts, key=lambda h: (counts[h], h))
+    keep = [e for e in lat if bytes(e.model_hash) == best]
+    skipped = [(e.name, f"{e.kind} entry (no latent)") for e in archive.entries
+               if not isinstance(e, (LatentEntry, ModelEntry))]
+    skipped += [(e.name, f"latent of another model ({e.model_name})") for e in lat if bytes(e.model_hash) != best]
+    return keep, skipped
+
+
+def _interp_pairs(Z: np.ndarray, k: int):
+    pairs = []
+    seen = set()
+    for i in range(Z.shape[0]):
+        idx, _ = nearest(Z[i], Z, k, exclude=i)
+        for j in idx:
+            key = (min(i, j), max(i, j))
+            if key not in seen:
+                seen.add(key)
+                pairs.append(key)
+    return pairs
+
+
+def _exposure(images, mask) -> float:
+    means = [float(np.mean(im[mask] @ LUMA)) for im in images]
+    means = [m for m in means if m > 0]
+    return 0.25 / float(np.median(means)) if means else 1.0
+
+
+def build_site_data(entries, space, settings: ExploreSettings, envmap=None, progress=None, library=""):
+    """(data for the page, {relative path: PNG bytes})."""
+    n = len(entries)
+    Z = np.stack([np.asarray(e.z, np.float64) for e in entries])
+    xy, ratio = pca_2d(Z)
+    scene = PointSphere(envmap, settings.resolution, settings.lights)
+    step_scene = PointSphere(envmap, settings.step_resolution, settings.lights)
+    images, albedo = [], []
+    for e in entries:
+        brdf = space.entry_brdf(e)
+        images.append(scene.render(brdf))
+        albedo.append(directional_albedo(brdf))
+        if progress:
+            progress(1)
+    exposure = _exposure(images, scene.mask)
+    files = {f"thumbs/{i:04d}.png": thumbnail_png(im, exposure) for i, im in enumerate(images)}
+    steps_t = [(s + 1) / (settings.steps + 1) for s in range(settings.steps)]
+    pairs = _interp_pairs(Z, min(settings.pair_neighbours, n - 1)) if settings.steps > 0 else []
+    interps = {}
+    for i, j in pairs:
+        paths = []
+        for s, t in enumerate(steps_t):
+            z = ((1 - t) * Z[i] + t * Z[j]).astype(np.float32)
+            p = f"steps/{i:04d}-{j:04d}-{s + 1}.png"
+            mc = space.uses_mean_cos(entries[i]) and space.uses_mean_cos(entries[j])
+            files[p] = thumbnail_png(step_scene.render(space.brdf(z, mc)), exposure)
+            paths.append(p)
+        interps[f"{i}-{j}"] = paths
+        if progress:
+            progress(1)
+    items = []
+    for i, e in enumerate(entries):
+        idx, dist = nearest(Z[i], Z, min(settings.neighbours, n - 1), exclude=i)
+        neigh = [{"index": int(j), "distance": round(float(d), 5),
+                  "psnr_db": round(float(rendering_psnr(images[i], images[j], scene.mask)), 2)}
+                 for j, d in zip(idx, dist)]
+        a = albedo[i]
+        items.append({"name": e.name, "x": round(float(xy[i, 0]), 5), "y": round(float(xy[i, 1]), 5),
+                      "z": [round(float(v), 5) for v in e.z], "albedo_max": round(a.max, 4),
+                      "albedo_mean": round(a.mean_luminance, 4), "thumb": f"thumbs/{i:04d}.png",
+                      "neighbours": neigh, "source_file": e.metadata.get("source_file", "")})
+    data = {"library": os.path.basename(library), "model": space.name, "count": n,
+            "pca_explained": [round(float(r), 4) for r in ratio], "steps_t": [round(t, 4) for t in steps_t],
+            "interpolations": interps, "entries": items,
+            "render": {"resolution": settings.resolution, "lights": settings.lights,
+                       "step_resolution": settings.step_resolution,
+                       "envmap": getattr(envmap, "name", "default"), "exposure": round(exposure, 6)}}
+    return data, files
+
+
+def n_work_items(n_entries: int, settings: ExploreSettings) -> int:
+    k = min(settings.pair_neighbours, max(n_entries - 1, 0)) if settings.steps > 0 else 0
+    return n_entries + n_entries * k  # upper bound on the pairs
+
+
+def page_html(data: dict) -> str:
+    template = resources.files("brdfz.edit").joinpath("explorer.html").read_text(encoding="utf-8")
+    blob = json.dumps(data, sort_keys=True, separators=(",", ":")).replace("</", "<\\/")
+    title = f"brdfz explorer: {data['library'] or 'library'}"
+    return template.replace("{{TITLE}}", _html_escape(title)).replace("{{DATA}}", blob)
+
+
+def _html_escape(s: str) -> str:
+    return s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
+
+
+def check_output_dir(out_dir: str, force: bool) -> None:
+    """Refuse before any work: an existing folder needs -f, and must be empty or an explorer site."""
+    if not os.path.exists(out_dir):
+        return
+    if not os.path.isdir(out_dir):
+        raise BrdfzError("exists and is not a folder", out_dir)
+    if not force:
+        raise OutputExistsError("already exists; use -f to overwrite", out_dir)
+    if os.listdir(out_dir) and not os.path.exists(os.path.join(out_dir, MARKER)):
+        raise BrdfzError("is a non-empty folder that brdfz explore did not write; refusing to replace it", out_dir)
+
+
+def write_site(out_dir: str, data: dict, files: dict, force: bool = False) -> int:
+    """Write the site into a temporary sibling folder, fsync, then swap it in. Returns bytes written."""
+    check_output_dir(out_dir, force)
+    parent = os.path.dirname(os.path.abspath(out_dir))
+    os.makedirs(parent, exist_ok=True)
+    tmp = tempfile.mkdtemp(prefix="." + os.path.basename(os.path.abspath(out_dir)) + ".", dir=parent)
+    total = 0
+    try:
+        contents = dict(files)
+        contents["index.html"] = page_html(data).encode("utf-8")
+        contents[MARKER] = b"written by brdfz explore; brdfz explore -f may replace this folder\n"
+        for rel, blob in sorted(contents.items()):
+            path = os.path.join(tmp, rel)
+            os.makedirs(os.path.dirname(path), exist_ok=True)
+            with open(path, "wb") as f:
+                f.write(blob)
+                f.flush()
+                os.fsync(f.fileno())
+            total += len(blob)
+        os.chmod(tmp, 0o755)
+        old = None
+        if os.path.exists(out_dir):
+            old = tempfile.mkdtemp(prefix=".old-explorer.", dir=parent)
+            os.rename(out_dir, os.path.join(old, "site"))
+        os.rename(tmp, out_dir)
+        if old:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return total
+
+
+def explore(archive, out_dir: str, settings: ExploreSettings | None = None, force: bool = False,
+            envmap=None, progress=None, library: str = "", space=None):
+    """Build and write the site of ``archive``. Returns (data, bytes written, skipped entries)."""
+    from .space import space_for_entry
+
+    settings = settings or ExploreSettings()
+    check_output_dir(out_dir, force)
+    entries, skipped = library_latents(archive)
+    space = space or space_for_entry(entries[0], archive)
+    data, files = build_site_data(entries, space, settings, envmap, progress, library)
+    data["skipped"] = [{"name": n, "why": w} for n, w in skipped]
+    size = write_site(out_dir, data, files, force)
+    return data, size, skipped

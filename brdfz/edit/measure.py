@@ -1,0 +1,81 @@
+"""Measured properties of a BRDF, to judge whether an edit or a blend does what it says.
+
+Every property is computed from f_r itself (point evaluations of the decoder, or lookups in a
+decoded MERL table through ``table_brdf``), never from the latent:
+
+- ``albedo``: luminance of the directional albedo a(wo), averaged over the outgoing angles
+- ``lobe_width``: half width at half maximum (degrees of theta_h) of the specular peak above the
+  diffuse floor, on the profile theta_d = 5 deg, phi_d = 90 deg (90 when there is no peak)
+- ``specular_contrast``: log10 of f_r at the peak over f_r at theta_h = 60 deg (same profile)
+- ``diffuse_red``: red share r / (r + g + b) of f_r at theta_h = 60 deg, theta_d = 30 deg
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .albedo import LUMA, directional_albedo
+
+PROFILE_THETA_D = np.radians(5.0)
+PROFILE_PHI_D = np.pi / 2
+PROFILE_THETA_H = np.radians(80.0) * np.linspace(0.0, 1.0, 401) ** 2  # square-root warp: fine near 0
+FLOOR_THETA_H = np.radians(60.0)
+DIFFUSE_AT = (np.radians(60.0), np.radians(30.0), np.pi / 2)
+
+PROPERTIES = ("albedo", "lobe_width", "specular_contrast", "diffuse_red")
+
+
+def _profile(brdf) -> np.ndarray:
+    th = PROFILE_THETA_H
+    return np.asarray(brdf(th, np.full_like(th, PROFILE_THETA_D), np.full_like(th, PROFILE_PHI_D))) @ LUMA
+
+
+def lobe_width(brdf) -> float:
+    p = _profile(brdf)
+    floor = float(np.interp(FLOOR_THETA_H, PROFILE_THETA_H, p))
+    peak = float(p[0])
+    if not peak > 1.05 * floor:
+        return 90.0
+    half = floor + 0.5 * (peak - floor)
+    below = np.flatnonzero(p < half)
+    if below.size == 0:
+        return 90.0
+    k = int(below[0])
+    t0, t1, p0, p1 = PROFILE_THETA_H[k - 1], PROFILE_THETA_H[k], p[k - 1], p[k]
+    return float(np.degrees(t0 + (p0 - half) / (p0 - p1) * (t1 - t0)))
+
+
+def specular_contrast(brdf) -> float:
+    p = _profile(brdf)
+    floor = float(np.interp(FLOOR_THETA_H, PROFILE_THETA_H, p))
+    return float(np.log10(max(float(p[0]), 1e-12) / max(floor, 1e-12)))
+
+
+def diffuse_red(brdf) -> float:
+    f = np.asarray(brdf(*(np.array([v]) for v in DIFFUSE_AT)))[0]
+    s = float(f.sum())
+    return float(f[0] / s) if s > 0 else 1 / 3
+
+
+def albedo(brdf) -> float:
+    return directional_albedo(brdf).mean_luminance
+
+
+def measure(brdf, which=PROPERTIES) -> dict:
+    fns = {"albedo": albedo, "lobe_width": lobe_width, "specular_contrast": specular_contrast,
+           "diffuse_red": diffuse_red}
+    return {k: fns[k](brdf) for k in which}
+
+
+def table_brdf(table):
+    """A decoded MerlTable as a function of the angles (MERL's floor lookup; missing -> 0)."""
+    from ..brdf import merl_index
+    from ..bench.render import lookup_values
+
+    flat = lookup_values(table)
+
+    def brdf(th, td, pd):
+        i, j, k = merl_index(th, td, pd)
+        return flat[(np.asarray(i) * 90 + j) * 180 + k]
+
+    return brdf
