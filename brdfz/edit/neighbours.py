@@ -31,10 +31,18 @@ class NearResult:
 
     def to_dict(self) -> dict:
         return {"query": self.query,
-                "neighbours": [{"name": n.name, "latent_distance": round(n.distance, 6),
-                                "render_psnr_db": None if n.psnr_db is None else round(n.psnr_db, 2)}
-                               for n in self.neighbours],
+                "neighbours": [_neighbour_dict(n) for n in self.neighbours],
                 "skipped": [{"name": n, "why": w} for n, w in self.skipped]}
+
+
+def _neighbour_dict(n: Neighbour) -> dict:
+    d = {"name": n.name, "latent_distance": round(n.distance, 6), "render_psnr_db": None}
+    if n.psnr_db is not None:
+        if np.isfinite(n.psnr_db):
+            d["render_psnr_db"] = round(n.psnr_db, 2)
+        else:  # identical images: PSNR is infinite (not a JSON number)
+            d["identical_rendering"] = True
+    return d
 
 
 def candidates(query, library_entries):
