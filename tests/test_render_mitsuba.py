@@ -1,0 +1,211 @@
+"""The brdfz BSDF in Mitsuba 3: agreement with the numpy reference, chi-square, orientation, CLI.
+
+Needs Mitsuba 3 (``pip install 'brdfz[render]'``; CI installs it). The llvm_ad_rgb tests also need
+LLVM >= 16 (CI installs Debian's libllvm19); without it they skip with the reason.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mitsuba", reason="needs Mitsuba 3 (pip install 'brdfz[render]')")
+
+from click.testing import CliRunner  # noqa: E402
+
+from brdfz.cli.main import cli  # noqa: E402
+from brdfz.formats.merl import write_merl  # noqa: E402
+
+from conftest import REPO, cached_analytic_table  # noqa: E402
+
+import brdfz.mitsuba as bm  # noqa: E402
+
+
+def _llvm():
+    problem = bm.llvm_problem()
+    if problem:
+        pytest.skip(f"llvm_ad_rgb unavailable: {problem}")
+    bm.set_variant("llvm_ad_rgb")
+    import mitsuba as mi
+
+    return mi
+
+
+def _run(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def tables(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tables")
+    out = {}
+    for name in ("lambert-terracotta", "ggx-red-plastic", "ggx-gold"):
+        p = d / f"{name}.binary"
+        write_merl(cached_analytic_table(name), str(p))
+        out[name] = str(p)
+    return out
+
+
+@pytest.fixture(scope="module")
+def library(tables, tmp_path_factory):
+    """A library with a mainnet and a latent entry, made with the CLI (the real encoder)."""
+    d = tmp_path_factory.mktemp("lib")
+    parts = []
+    for name, mode in (("ggx-red-plastic", "mainnet"), ("lambert-terracotta", "latent")):
+        out = d / f"{name}-{mode}.brdfz"
+        args = ["encode", "--mode", mode, tables[name], "-o", out]
+        r = CliRunner().invoke(cli, [str(a) for a in args])
+        if r.exit_code and mode == "mainnet" and "hyperNet" in r.output:
+            # The default model may ship without a hyperNet; the previous shipped model has one.
+            r = CliRunner().invoke(cli, [str(a) for a in args + ["--model", os.path.join(REPO, "brdfz", "models", "np7")]])
+        assert r.exit_code == 0, r.output
+        parts.append(out)
+    lib = d / "lib.brdfz"
+    r = _run("add", lib, *parts)
+    assert r.exit_code == 0, r.output
+    return str(lib)
+
+
+def _directions(n, seed):
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(n, 3))
+    v[:, 2] = np.abs(v[:, 2]) + 0.05
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _plugin_arrays(mi, bsdf, wi, wo, u1, u2):
+    import drjit as dr
+
+    n = wi.shape[0]
+    si = dr.zeros(mi.SurfaceInteraction3f, n)
+    si.wi = mi.Vector3f(wi.T.astype(np.float32))
+    ctx = mi.BSDFContext()
+    value, pdf = bsdf.eval_pdf(ctx, si, mi.Vector3f(wo.T.astype(np.float32)))
+    bs, weight = bsdf.sample(ctx, si, mi.Float(u1.astype(np.float32)), mi.Point2f(u2.T.astype(np.float32)))
+    return (np.array(value).T, np.array(pdf), np.array(bsdf.eval(ctx, si, mi.Vector3f(wo.T.astype(np.float32)))).T,
+            np.array(bsdf.pdf(ctx, si, mi.Vector3f(wo.T.astype(np.float32)))), np.array(bs.wo).T,
+            np.array(bs.pdf), np.array(weight).T)
+
+
+@pytest.mark.parametrize("source", ["table", "mainnet", "latent"])
+def test_llvm_plugin_matches_the_numpy_reference(source, tables, library):
+    mi = _llvm()
+    from brdfz.mitsuba import plugin
+
+    if source == "table":
+        props = {"type": "brdfz", "filename": tables["ggx-gold"]}
+    else:
+        props = {"type": "brdfz", "filename": library,
+                 "entry": "ggx-red-plastic" if source == "mainnet" else "lambert-terracotta"}
+    bsdf = mi.load_dict(props)
+    brdf, sampler = plugin.load_material(props["filename"], props.get("entry"), "linear", "tabulated")
+    n = 4000
+    wi, wo = _directions(n, 1), _directions(n, 2)
+    rng = np.random.default_rng(3)
+    u1, u2 = rng.random(n), rng.random((n, 2))
+    value, pdf, value2, pdf2, s_wo, s_pdf, weight = _plugin_arrays(mi, bsdf, wi, wo, u1, u2)
+    ref = brdf.eval(wi, wo) * wo[:, 2:3]
+    np.testing.assert_allclose(value, ref, rtol=2e-3, atol=1e-6 * ref.max())
+    np.testing.assert_allclose(value2, value)  # eval == eval_pdf's value
+    np.testing.assert_allclose(pdf2, pdf)  # pdf == eval_pdf's pdf
+    close = np.isclose(pdf, sampler.pdf(wi, wo), rtol=2e-3)
+    assert close.mean() > 0.995  # the rest: directions on a table cell's edge, rounded across it
+    ref_wo, ref_pdf = sampler.sample(wi, u1, u2)
+    ok = (ref_pdf > 0) & (s_pdf > 0)
+    assert ok.mean() > 0.95
+    assert np.percentile(np.abs(s_wo[ok] - ref_wo[ok]).max(axis=1), 99) < 1e-4
+    # sample's weight is eval / pdf at the sampled direction
+    si_value, si_pdf, *_ = _plugin_arrays(mi, bsdf, wi[ok], s_wo[ok], u1[ok], u2[ok])
+    np.testing.assert_allclose(weight[ok], si_value / si_pdf[:, None], rtol=1e-3, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["lambert-terracotta", "ggx-red-plastic", "ggx-gold"])
+def test_chi2_of_the_tabulated_sampler(name, tables):
+    """Mitsuba's own chi-square test of sample() against pdf(): diffuse, glossy, metallic.
+
+    ires=16: the test integrates pdf() over each histogram cell by quadrature; the tabulated
+    density has sharp cells near the highlight that its default 4 x 4 points per cell misjudge.
+    """
+    mi = _llvm()
+    from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
+
+    for theta in (0.3, 1.0):
+        wi = [float(np.sin(theta)), 0.0, float(np.cos(theta))]
+        sample, pdf = BSDFAdapter("brdfz", {"type": "brdfz", "filename": tables[name]}, wi=wi)
+        test = ChiSquareTest(domain=SphericalDomain(), sample_func=sample, pdf_func=pdf, sample_dim=3, ires=16)
+        assert test.run(), f"{name} at theta_i = {theta}: {test.messages[-400:]}"
+    if os.path.exists("chi2_data.py"):  # written on failure only
+        os.remove("chi2_data.py")
+
+
+def test_mirror_sphere_matches_the_benchs_orientation():
+    mi = _llvm()  # noqa: F841
+    from brdfz.bench.envmap import default_envmap
+    from brdfz.bench.render import mirror_image, psnr
+    from brdfz.mitsuba.scene import render_scene, sphere_mask, sphere_scene
+
+    env = default_envmap()
+    img = render_scene(sphere_scene({"type": "conductor", "material": "none"}, env.pixels, 48, 8))
+    ref = mirror_image(env, 48)
+    c = (np.arange(48) + 0.5) / 24 - 1
+    inner = sphere_mask(48) & (c[None, :] ** 2 + c[:, None] ** 2 < 0.8)
+    good = psnr(ref, img, inner)
+    assert good > 25
+    for flipped in (img[:, ::-1], img[::-1]):
+        assert psnr(ref, flipped, inner) < good - 3
+
+
+def test_scalar_variant_agrees_with_llvm(tables):
+    from brdfz.mitsuba.scene import render_scene, sphere_mask, sphere_scene
+    from brdfz.bench.envmap import default_envmap
+    from brdfz.bench.render import psnr
+
+    env = default_envmap()
+    props = {"type": "brdfz", "filename": tables["ggx-red-plastic"]}
+    bm.set_variant("scalar_rgb")
+    scalar = render_scene(sphere_scene(props, env.pixels, 12, 16))
+    _llvm()
+    llvm = render_scene(sphere_scene(props, env.pixels, 12, 16))
+    llvm_other_seed = render_scene(sphere_scene(props, env.pixels, 12, 16, seed=7), seed=7)
+    m = sphere_mask(12)
+    assert np.all(np.isfinite(scalar)) and scalar[m].mean() > 0
+    floor = psnr(llvm, llvm_other_seed, m)  # noise alone
+    assert psnr(llvm, scalar, m) > floor - 3
+
+
+def test_render_cli_writes_previews(library, tmp_path):
+    _llvm()
+    sheet = tmp_path / "sheet.png"
+    r = _run("render", library, "--sheet", "-o", sheet, "--resolution", 24, "--spp", 4)
+    assert r.exit_code == 0, r.output
+    assert sheet.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from brdfz.bench.png import read_png_size
+
+    assert read_png_size(sheet.read_bytes()) == (2 * 24 + 4, 24)
+    assert "ggx-red-plastic: mainnet" in r.output and "lambert-terracotta: table" in r.output
+    exr = tmp_path / "one.exr"
+    r = _run("render", library, "--entry", "ggx-red-plastic", "-o", exr, "--resolution", 16, "--spp", 4)
+    assert r.exit_code == 0, r.output
+    from brdfz.bench.exr import read_exr
+
+    img = read_exr(str(exr))
+    assert img.shape == (16, 16, 3) and img.max() > 0
+    folder = tmp_path / "each"
+    r = _run("render", library, "-o", folder, "--resolution", 16, "--spp", 2)
+    assert r.exit_code == 0, r.output
+    assert sorted(os.listdir(folder)) == ["ggx-red-plastic.png", "lambert-terracotta.png"]
+
+
+def test_render_cli_errors_are_one_line(library, tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "x.png"
+    out.write_bytes(b"keep")
+    for target, args, needle in ((tmp_path / "y.png", ["--entry", "nope"], "nope"), (out, ["--entry", "ggx-red-plastic"], "already exists")):
+        p = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "render", library, "-o", str(target), *args,
+                            "--resolution", "8", "--spp", "1"], capture_output=True, text=True)
+        assert p.returncode == 1
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and needle in lines[0] and "Traceback" not in p.stderr
+    assert out.read_bytes() == b"keep" and not (tmp_path / "y.png").exists()
