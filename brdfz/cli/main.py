@@ -19,7 +19,6 @@ COMMAND_MODULES = (
     "brdfz.cli.hypernet_cmd",
     "brdfz.cli.bench_cmd",
     "brdfz.cli.render_cmd",
-    "brdfz.cli.render_cmd",
     "brdfz.cli.edit_cmds",
 )
 
