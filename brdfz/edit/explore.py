@@ -25,6 +25,7 @@ import numpy as np
 
 from ..errors import BrdfzError, OutputExistsError
 from .albedo import directional_albedo
+from .mix import blend
 from .neighbours import nearest
 from .render import THUMB_LIGHTS, THUMB_RESOLUTION, PointSphere, rendering_psnr, thumbnail_png
 
@@ -68,18 +69,19 @@ def pca_2d(Z: np.ndarray):
 def library_latents(archive):
     """The latent entries of the model most of the library's latents use; others with a reason."""
     from ..archive import LatentEntry, ModelEntry
+    from .space import model_key
 
     lat = [e for e in archive.entries if isinstance(e, LatentEntry)]
     if not lat:
         raise BrdfzError("the library holds no latent entry (explore maps a model's latent space)")
     counts: dict = {}
     for e in lat:
-        counts[bytes(e.model_hash)] = counts.get(bytes(e.model_hash), 0) + 1
+        counts[model_key(e)] = counts.get(model_key(e), 0) + 1
     best = max(counts, key=lambda h: (counts[h], h))
-    keep = [e for e in lat if bytes(e.model_hash) == best]
+    keep = [e for e in lat if model_key(e) == best]
     skipped = [(e.name, f"{e.kind} entry (no latent)") for e in archive.entries
                if not isinstance(e, (LatentEntry, ModelEntry))]
-    skipped += [(e.name, f"latent of another model ({e.model_name})") for e in lat if bytes(e.model_hash) != best]
+    skipped += [(e.name, f"latent of another model ({e.model_name})") for e in lat if model_key(e) != best]
     return keep, skipped
 
 
@@ -124,10 +126,9 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
     for i, j in pairs:
         paths = []
         for s, t in enumerate(steps_t):
-            z = ((1 - t) * Z[i] + t * Z[j]).astype(np.float32)
+            z, corr, mc = blend([entries[i], entries[j]], [1 - t, t])
             p = f"steps/{i:04d}-{j:04d}-{s + 1}.png"
-            mc = space.uses_mean_cos(entries[i]) and space.uses_mean_cos(entries[j])
-            files[p] = thumbnail_png(step_scene.render(space.brdf(z, mc)), exposure)
+            files[p] = thumbnail_png(step_scene.render(space.brdf(z, mc, corr)), exposure)
             paths.append(p)
         interps[f"{i}-{j}"] = paths
         if progress:

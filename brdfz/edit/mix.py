@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import BrdfzError
+from .space import model_key
 
 MIX_SOURCE = "brdfz"
 
@@ -61,6 +62,36 @@ def mix_latents(latents, weights) -> np.ndarray:
     return (np.asarray(weights, np.float64)[:, None] * Z).sum(axis=0).astype(np.float32)
 
 
+def blend(entries, weights):
+    """(z, correction, mean_cos) of the weighted blend of latent entries (one model).
+
+    Per-entry decoder corrections (log-gain and mapped offset) blend with the same weights, an
+    entry without one counting as zeros; the mean-cosine form is kept only if every input has it.
+    """
+    from .space import entry_decoding
+
+    w = np.asarray(weights, np.float64)
+    z = mix_latents([e.z for e in entries], w)
+    decs = [entry_decoding(e) for e in entries]
+    corr = None
+    if any(c is not None for c, _ in decs):
+        size = next(np.size(c) for c, _ in decs if c is not None)
+        corr = sum(x * (np.zeros(size) if c is None else np.asarray(c, np.float64)) for x, (c, _) in zip(w, decs))
+    return z, corr, all(m for _, m in decs)
+
+
+def _entry_kwargs(correction, like) -> dict:
+    """Constructor options of LatentEntry beyond format 1.0 (storage dtype, correction), if any."""
+    kw = {}
+    if getattr(like, "dtype", None) not in (None, "float32"):
+        kw["dtype"] = like.dtype
+    if correction is not None:
+        from ..runtime.refine import CORRECTION_KIND
+
+        kw["correction"] = (CORRECTION_KIND, np.asarray(correction, np.float32))
+    return kw
+
+
 def mix_entries(entries, weights, name: str = "mix"):
     """A LatentEntry whose latent is the weighted sum of the inputs' (one model, weights summing to 1).
 
@@ -73,7 +104,7 @@ def mix_entries(entries, weights, name: str = "mix"):
         _check_latent(e, "mix")
     first = entries[0]
     for e in entries[1:]:
-        if bytes(e.model_hash) != bytes(first.model_hash):
+        if model_key(e) != model_key(first):
             raise BrdfzError(
                 f"entries {first.name!r} ({first.model_name}, {bytes(first.model_hash).hex()[:12]}) and "
                 f"{e.name!r} ({e.model_name}, {bytes(e.model_hash).hex()[:12]}) belong to different "
@@ -81,7 +112,7 @@ def mix_entries(entries, weights, name: str = "mix"):
         if e.dim != first.dim:
             raise BrdfzError(f"entries {first.name!r} and {e.name!r} have latents of {first.dim} and {e.dim} values")
     w = np.asarray(weights, np.float64)
-    z = mix_latents([e.z for e in entries], w)
+    z, corr, _ = blend(entries, w)
     formats = {e.metadata.get("source_format", "") for e in entries}
     # A common source format is kept: it tells the decoder the form the latents were learned in
     # (an RGL input of the released model decodes to f_r times the mean cosine, see space.py).
@@ -89,7 +120,9 @@ def mix_entries(entries, weights, name: str = "mix"):
     meta = {"source_format": fmt or MIX_SOURCE,
             "description": "blend of " + ", ".join(f"{x:.4g} x {e.name}" for x, e in zip(w, entries)),
             "extra": {"mix": {"inputs": [e.name for e in entries], "weights": [float(f"{x:.6g}") for x in w]}}}
-    return LatentEntry(name, z, first.model_hash, first.model_name, meta)
+    dtypes = {getattr(e, "dtype", "float32") for e in entries}
+    like = first if len(dtypes) == 1 else None
+    return LatentEntry(name, z, first.model_hash, first.model_name, meta, **_entry_kwargs(corr, like))
 
 
 def parse_trait(spec: str) -> tuple[str, float]:
@@ -133,7 +166,10 @@ def edit_entry(entry, space, edits, name: str | None = None):
     history += [[k, float(f"{v:.6g}")] for k, v in edits]
     extra["trait_edits"] = history
     meta["extra"] = extra
-    return LatentEntry(name or entry.name, z, entry.model_hash, entry.model_name, meta)
+    from .space import entry_decoding
+
+    corr, _ = entry_decoding(entry)
+    return LatentEntry(name or entry.name, z, entry.model_hash, entry.model_name, meta, **_entry_kwargs(corr, entry))
 
 
 def json_copy(d: dict) -> dict:

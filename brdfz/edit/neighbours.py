@@ -48,6 +48,7 @@ def _neighbour_dict(n: Neighbour) -> dict:
 def candidates(query, library_entries):
     """Latent entries of the query's model; the others with the reason they are skipped."""
     from ..archive import LatentEntry, ModelEntry
+    from .space import model_key
 
     keep, skipped = [], []
     for e in library_entries:
@@ -55,7 +56,7 @@ def candidates(query, library_entries):
             continue
         if not isinstance(e, LatentEntry):
             skipped.append((e.name, f"{e.kind} entry (no latent)"))
-        elif bytes(e.model_hash) != bytes(query.model_hash):
+        elif model_key(e) != model_key(query):
             skipped.append((e.name, f"latent of another model ({e.model_name})"))
         else:
             keep.append(e)

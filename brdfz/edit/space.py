@@ -21,48 +21,71 @@ class NoTraitsError(ModelError):
     """The model of an entry ships no trait directions."""
 
 
-class LatentSpace:
-    """One model's latent space: ``fr(z, th, td, pd)`` -> (N, 3) f_r (1/sr), 0 below the horizon."""
+def model_key(entry) -> bytes:
+    """The identity of a latent entry's model: the first 16 bytes of its decoder's SHA-256 (what
+    every archive version stores; a 1.0 archive holds all 32)."""
+    return bytes(entry.model_hash)[:16]
 
-    def __init__(self, name: str, sha256: bytes | None, fr, latent_dim: int, traits: dict | None = None,
-                 trait_source: str = ""):
+
+def entry_decoding(entry) -> tuple:
+    """(correction values or None, mean_cos) of a latent entry, as ``brdfz decode`` applies them."""
+    try:
+        from ..codec import entry_decoding as decoding
+    except ImportError:  # a codec without per-entry decoding options
+        return None, False
+    return decoding(entry)
+
+
+class LatentSpace:
+    """One model's latent space: ``fr(z, th, td, pd)`` -> (N, 3) f_r (1/sr), 0 below the horizon.
+
+    ``mapped(z, th, td, pd)`` is the decoder's raw output and ``unmap`` its inverse value mapping;
+    ``fr`` is unmap(mapped + offset) * gain, with the optional per-entry ``correction`` (6 values:
+    per-channel log-gain, then mapped offset) that a latent entry may carry.
+    """
+
+    def __init__(self, name: str, sha256: bytes | None, mapped, unmap, latent_dim: int,
+                 traits: dict | None = None, trait_source: str = ""):
         self.name = name
         self.sha256 = sha256
-        self._fr = fr
+        self._mapped = mapped
+        self._unmap = unmap
         self.latent_dim = int(latent_dim)
         self.traits = {k: np.asarray(v, np.float64) for k, v in (traits or {}).items()}
         self.trait_source = trait_source
-        self._mean_cos_formats: tuple = ()
 
-    def fr(self, z, theta_h, theta_d, phi_d, mean_cos: bool = False) -> np.ndarray:
+    def fr(self, z, theta_h, theta_d, phi_d, mean_cos: bool = False, correction=None) -> np.ndarray:
         """f_r (N, 3) of latent z; ``mean_cos``: the latent decodes to f_r times the mean cosine
         (an RGL input of a model that learned RGL materials that way), so divide by it."""
         z = np.asarray(z, np.float32).reshape(-1)
         if z.size != self.latent_dim:
             raise BrdfzError(f"latent of {z.size} values for model {self.name} ({self.latent_dim}-D)")
         th, td, pd = (np.asarray(a, np.float64).ravel() for a in np.broadcast_arrays(theta_h, theta_d, phi_d))
-        out = np.empty((th.size, 3))
+        y = np.empty((th.size, 3))
         for s in range(0, th.size, CHUNK):
             sl = slice(s, s + CHUNK)
-            out[sl] = self._fr(z, th[sl], td[sl], pd[sl])
+            y[sl] = self._mapped(z, th[sl], td[sl], pd[sl])
+        if correction is not None:
+            y += np.asarray(correction, np.float64)[3:]
+        with np.errstate(over="ignore"):
+            out = np.asarray(self._unmap(y), np.float64)
         ci, co = cos_terms(th, td, pd)
-        out[(ci <= 0) | (co <= 0)] = 0.0
         if mean_cos:
             out /= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+        if correction is not None:
+            out *= np.exp(np.asarray(correction, np.float64)[:3])
+        out[(ci <= 0) | (co <= 0)] = 0.0
         return out
 
-    def brdf(self, z, mean_cos: bool = False):
+    def brdf(self, z, mean_cos: bool = False, correction=None):
         """The material of latent ``z`` as a function (theta_h, theta_d, phi_d) -> (N, 3) f_r."""
         z = np.asarray(z, np.float32).copy()
-        return lambda th, td, pd: self.fr(z, th, td, pd, mean_cos)
-
-    def uses_mean_cos(self, entry) -> bool:
-        """Whether ``entry`` decodes as f_r times the mean cosine (its source format says so)."""
-        return bool(self._mean_cos_formats) and entry.metadata.get("source_format", "") in self._mean_cos_formats
+        return lambda th, td, pd: self.fr(z, th, td, pd, mean_cos, correction)
 
     def entry_brdf(self, entry):
-        """The material of a latent entry of this model, as decoding it would give."""
-        return self.brdf(entry.z, self.uses_mean_cos(entry))
+        """The material of a latent entry of this model, as decoding it gives."""
+        correction, mean_cos = entry_decoding(entry)
+        return self.brdf(entry.z, mean_cos, correction)
 
     def trait(self, name: str) -> np.ndarray:
         """The unit direction of trait ``name`` (NoTraitsError / BrdfzError when unavailable)."""
@@ -75,23 +98,19 @@ class LatentSpace:
         return self.traits[name]
 
 
-def _np7_fr(runtime):
-    """Point evaluation through ``decode_mapped`` with the brdfz-np7 conventions (older models)."""
-    from ..features import angle_features, unmap_values
-
-    def fr(z, th, td, pd):
-        return unmap_values(runtime.decode_mapped(angle_features(th, td, pd), z))
-
-    return fr
-
-
 def space_of_runtime(runtime) -> LatentSpace:
     """The latent space of an NPRuntime (or an archive's embedded decoder)."""
-    if hasattr(runtime, "decode_fr"):
-        def fr(z, th, td, pd):
-            return runtime.decode_fr(z, th, td, pd)
-    else:
-        fr = _np7_fr(runtime)
+    conv = getattr(runtime, "conventions", None)
+    if conv is not None and hasattr(runtime, "features"):
+        def mapped(z, th, td, pd):
+            return runtime.decode_mapped(runtime.features(th, td, pd), z)
+        unmap = conv.unmap_values
+    else:  # the brdfz-np7 conventions (a decoder without a manifest, e.g. embedded in an archive)
+        from ..features import angle_features, unmap_values
+
+        def mapped(z, th, td, pd):
+            return runtime.decode_mapped(angle_features(th, td, pd), z)
+        unmap = unmap_values
     traits = dict(getattr(runtime, "traits", None) or {})
     manifest = getattr(runtime, "manifest", None) or {}
     source = ""
@@ -100,23 +119,46 @@ def space_of_runtime(runtime) -> LatentSpace:
     dim = getattr(runtime, "latent_dim", None)
     if dim is None:
         dim = len(next(iter(traits.values()))) if traits else 7
-    space = LatentSpace(runtime.name, bytes(runtime.sha256), fr, dim, traits, source)
-    if hasattr(runtime, "uses_mean_cos") and runtime.uses_mean_cos("rgl"):
-        space._mean_cos_formats = ("rgl",)
-    return space
+    return LatentSpace(runtime.name, bytes(runtime.sha256), mapped, unmap, dim, traits, source)
 
 
 _SPACES: dict = {}
 
 
 def space_for_entry(entry, archive=None) -> LatentSpace:
-    """The latent space that decodes ``entry`` (matched by the decoder's SHA-256, as decoding does)."""
+    """The latent space that decodes ``entry``: the runtime decoding uses, or else any model
+    shipped with brdfz whose decoder matches the entry's model identity (so that an entry of an
+    older shipped model, e.g. brdfz-np7, is still found, and says it has no traits)."""
     from ..codec import runtime_for
 
-    key = bytes(entry.model_hash)
+    key = model_key(entry)
     if key not in _SPACES:
-        _SPACES[key] = space_of_runtime(runtime_for(entry, archive))
+        try:
+            rt = runtime_for(entry, archive)
+        except ModelError as err:
+            rt = _shipped_runtime(key)
+            if rt is None:
+                raise err from None
+        _SPACES[key] = space_of_runtime(rt)
     return _SPACES[key]
+
+
+def _shipped_runtime(key: bytes):
+    import hashlib
+    import os
+
+    from ..runtime.model import PACKAGE_MODELS, NPRuntime
+
+    for name in sorted(os.listdir(PACKAGE_MODELS)):
+        folder = os.path.join(PACKAGE_MODELS, name)
+        try:
+            with open(os.path.join(folder, "decoder.onnx"), "rb") as f:
+                digest = hashlib.sha256(f.read()).digest()
+        except OSError:
+            continue
+        if digest[:len(key)] == key:
+            return NPRuntime(folder)
+    return None
 
 
 class ReferenceSpace(LatentSpace):
@@ -133,10 +175,10 @@ class ReferenceSpace(LatentSpace):
         a = self.model.arrays
         traits = {str(n): v for n, v in zip(a["trait_names"], a["traits"])} if "traits" in a else {}
 
-        def fr(z, th, td, pd):
-            return paper_unmap(self.model.decode_mapped(paper_features(th, td, pd), z))
+        def mapped(z, th, td, pd):
+            return self.model.decode_mapped(paper_features(th, td, pd), z)
 
-        super().__init__("npbrdf-reference", None, fr, self.model.latents.shape[-1], traits,
+        super().__init__("npbrdf-reference", None, mapped, paper_unmap, self.model.latents.shape[-1], traits,
                          f"npbrdf_reference.npz ({self.model.path})")
         self.names = list(self.model.names)
 

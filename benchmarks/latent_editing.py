@@ -1,0 +1,270 @@
+"""Latent editing numbers (issue 14): blend smoothness, trait-edit signs, neighbours, explorer cost.
+
+    python benchmarks/latent_editing.py --name 2026-12-16-latent-editing [-f]
+
+1. Real materials are encoded with the real CLI (``brdfz encode``, default model, latent mode):
+   NBRDF's MERL tables (.cache/brdfz/nbrdf/*.binary, ``brdfz corpus materialize --nbrdf``) and
+   the RGL files (../shared/data/rgl). Encoded once into .cache/brdfz/edit/inputs.brdfz.
+2. Smoothness: 11 steps t = 0, 0.1, ..., 1 between 3 pairs; at each step the measured albedo and
+   lobe width (``brdfz.edit.measure``, from f_r itself); a pair passes if one property is monotone
+   and its largest step is at most 3x its mean step. A thumbnail strip per pair.
+3. Trait edits: 5 traits x 5 materials, +0.5 along the unit direction; the measured property that
+   the trait names (chosen before measuring: bright -> albedo up, glossy -> lobe width down,
+   rough -> lobe width up, matte -> specular contrast down, diffred -> diffuse red share up)
+   must move the right way.
+4. Neighbours: a 100-entry library of the released latents of the 100 MERL materials
+   (npbrdf_reference.npz: that model's own latents, written as latent entries of the default
+   model); rendering PSNR to the 5 nearest by latent distance against 5 random others.
+5. ``brdfz explore`` on that library: wall time (2 threads, whatever else runs: the load average
+   is recorded), page size; a Playwright screenshot of the page for the README (docs/explorer.png).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, REPO)
+
+NBRDF = os.path.join(REPO, ".cache", "brdfz", "nbrdf")
+RGL = os.path.join(REPO, "..", "shared", "data", "rgl")
+CACHE = os.path.join(REPO, ".cache", "brdfz", "edit")
+RESULTS = os.path.join(REPO, "benchmarks", "results")
+
+PAIRS = [("gray-plastic", "brass"), ("blue-fabric", "specular-violet-phenolic"),
+         ("cardboard_rgb", "satin_purple_rgb")]
+TRAIT_MATERIALS = ["gray-plastic", "brass", "blue-fabric", "yellow-matte-plastic", "specular-violet-phenolic"]
+TRAITS = [("bright", "albedo", +1), ("glossy", "lobe_width", -1), ("rough", "lobe_width", +1),
+          ("matte", "specular_contrast", -1), ("diffred", "diffuse_red", +1)]
+AMOUNT = 0.5
+STEPS = 11
+
+
+def brdfz(*args, env=None):
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], capture_output=True, text=True,
+                       env=env, cwd=REPO)
+    if r.returncode:
+        raise SystemExit(f"brdfz {' '.join(map(str, args))} failed: {r.stderr.strip()}")
+    return r.stdout, time.perf_counter() - t0
+
+
+def inputs_library(force: bool) -> str:
+    path = os.path.join(CACHE, "inputs.brdfz")
+    if os.path.exists(path) and not force:
+        return path
+    os.makedirs(CACHE, exist_ok=True)
+    names = sorted({n for p in PAIRS for n in p} | set(TRAIT_MATERIALS))
+    files = []
+    for n in names:
+        f = os.path.join(RGL, n + ".bsdf") if n.endswith("_rgb") else os.path.join(NBRDF, n + ".binary")
+        if not os.path.exists(f):
+            raise SystemExit(f"{f} missing (brdfz corpus materialize --nbrdf; ../shared/data/rgl)")
+        files.append(f)
+    brdfz("encode", *files, "-o", path, "-f", "-q")
+    return path
+
+
+def smoothness(arc, space, scene, exposure, out_dir):
+    from brdfz.bench.png import png_bytes, side_by_side, tonemap
+    from brdfz.edit.measure import albedo, lobe_width
+    from brdfz.edit.mix import blend
+
+    rows = []
+    for a, b in PAIRS:
+        ea, eb = arc[a], arc[b]
+        curve, thumbs = [], []
+        for t in np.linspace(0, 1, STEPS):
+            z, corr, mc = blend([ea, eb], [1 - t, t])
+            f = space.brdf(z, mc, corr)
+            curve.append({"t": round(float(t), 2), "albedo": albedo(f), "lobe_width": lobe_width(f)})
+            thumbs.append(tonemap(scene.render(f), exposure))
+        props = {}
+        for p in ("albedo", "lobe_width"):
+            v = np.array([c[p] for c in curve])
+            d = np.diff(v)
+            mono = bool(np.all(d >= 0) or np.all(d <= 0))
+            mean = float(np.mean(np.abs(d)))
+            ratio = float(np.max(np.abs(d)) / mean) if mean > 0 else 0.0
+            props[p] = {"monotone": mono, "max_step_over_mean": round(ratio, 3), "passes": mono and ratio <= 3}
+        strip = f"pair-{a}--{b}.png"
+        with open(os.path.join(out_dir, strip), "wb") as fh:
+            fh.write(png_bytes(side_by_side(*thumbs)))
+        rows.append({"a": a, "b": b, "mean_cos": mc, "curve": curve, "properties": props, "strip": strip,
+                     "passes": any(v["passes"] for v in props.values())})
+    return rows
+
+
+def trait_table(arc, space):
+    from brdfz.edit.measure import measure
+    from brdfz.edit.space import entry_decoding
+
+    rows = []
+    for m in TRAIT_MATERIALS:
+        e = arc[m]
+        corr, mc = entry_decoding(e)
+        base = measure(space.brdf(e.z, mc, corr))
+        for trait, prop, sign in TRAITS:
+            z = (e.z.astype(np.float64) + AMOUNT * space.trait(trait)).astype(np.float32)
+            after = measure(space.brdf(z, mc, corr), [prop])[prop]
+            delta = after - base[prop]
+            rows.append({"material": m, "trait": trait, "property": prop, "expected": "+" if sign > 0 else "-",
+                         "before": round(base[prop], 4), "after": round(after, 4),
+                         "agrees": bool(np.sign(delta) == sign)})
+    return rows
+
+
+def library100(path: str, runtime) -> tuple[str, dict]:
+    from brdfz.archive import Archive, LatentEntry, write_archive
+    from brdfz.corpus.reference import ReferenceModel, is_epfl
+    from brdfz.edit.space import ReferenceSpace
+
+    ref = ReferenceModel()
+    names = [n for n in ref.names if not is_epfl(n)]
+    meta = {"source_format": "merl", "description": "latent released with the model (npbrdf_reference.npz)"}
+    ents = [LatentEntry(n, ref.latent(n), runtime.sha256, runtime.name, meta) for n in names]
+    write_archive(Archive(ents), path, force=True)
+    # the default model is the released one: its decoder agrees with the npz weights on these latents
+    rs = ReferenceSpace()
+    rng = np.random.default_rng(0)
+    th, td, pd = rng.uniform(0, 1.4, 2000), rng.uniform(0, 1.4, 2000), rng.uniform(0, np.pi, 2000)
+    z = ref.latent("gold-paint")
+    a, b = rs.fr(z, th, td, pd), runtime.decode_fr(z, th, td, pd)
+    ok = a > 1e-3
+    return path, {"entries": len(ents), "max_rel_diff_vs_npz": float(np.max(np.abs(a[ok] - b[ok]) / a[ok]))}
+
+
+def neighbour_quality(arc, space, scene, k=5, seed=0):
+    from brdfz.edit.neighbours import nearest
+    from brdfz.edit.render import rendering_psnr
+
+    ents = arc.latents()
+    Z = np.stack([e.z for e in ents]).astype(np.float64)
+    imgs = [scene.render(space.entry_brdf(e)) for e in ents]
+    rng = np.random.default_rng(seed)
+    near_p, rand_p, wins = [], [], 0
+    for i in range(len(ents)):
+        idx, _ = nearest(Z[i], Z, k, exclude=i)
+        others = [j for j in range(len(ents)) if j != i]
+        rnd = rng.choice(others, k, replace=False)
+        pn = np.mean([rendering_psnr(imgs[i], imgs[j], scene.mask) for j in idx])
+        pr = np.mean([rendering_psnr(imgs[i], imgs[j], scene.mask) for j in rnd])
+        near_p.append(pn)
+        rand_p.append(pr)
+        wins += pn > pr
+    return {"k": k, "mean_psnr_nearest": round(float(np.mean(near_p)), 2),
+            "mean_psnr_random": round(float(np.mean(rand_p)), 2), "entries_where_nearest_win": int(wins),
+            "entries": len(ents)}
+
+
+def explore_timing(lib: str, site: str):
+    load0 = os.getloadavg()
+    env = dict(os.environ, BRDFZ_THREADS="2")
+    out, wall = brdfz("explore", lib, "-o", site, "-f", "--json", env=env)
+    doc = json.loads(out)
+    size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(site) for f in fs)
+    return {"wall_s": round(wall, 1), "reported_s": doc["seconds"], "site_bytes": size, "entries": doc["entries"],
+            "blends": doc["interpolations"], "loadavg_before": [round(x, 2) for x in load0],
+            "loadavg_after": [round(x, 2) for x in os.getloadavg()], "command": f"brdfz explore {lib} -o {site} -f"}
+
+
+def markdown(res) -> str:
+    L = [f"# Latent editing ({res['name']})", "", f"Model: {res['model']}. Command: `{res['command']}`.", ""]
+    L += ["## Blends: 11 steps between two materials", "",
+          "| pair | albedo monotone | albedo max/mean step | lobe width monotone | lobe max/mean step | passes |",
+          "|---|---|---:|---|---:|---|"]
+    for r in res["smoothness"]:
+        a, w = r["properties"]["albedo"], r["properties"]["lobe_width"]
+        L.append(f"| {r['a']} -> {r['b']} | {a['monotone']} | {a['max_step_over_mean']} | {w['monotone']} | "
+                 f"{w['max_step_over_mean']} | {r['passes']} |")
+    for r in res["smoothness"]:
+        L += ["", f"{r['a']} -> {r['b']} (`{r['strip']}`):", "",
+              "| t | " + " | ".join(f"{c['t']:.1f}" for c in r["curve"]) + " |",
+              "|---|" + "---:|" * len(r["curve"]),
+              "| albedo | " + " | ".join(f"{c['albedo']:.4f}" for c in r["curve"]) + " |",
+              "| lobe width (deg) | " + " | ".join(f"{c['lobe_width']:.2f}" for c in r["curve"]) + " |"]
+    t = res["traits"]
+    L += ["", f"## Trait edits (+{AMOUNT} along each unit direction): {t['agree']}/{t['total']} agree "
+          f"({100 * t['agree'] / t['total']:.0f}%)", "",
+          "| material | " + " | ".join(f"{tr} ({p} {'up' if s > 0 else 'down'})" for tr, p, s in TRAITS) + " |",
+          "|---|" + "---|" * len(TRAITS)]
+    for m in TRAIT_MATERIALS:
+        cells = []
+        for tr, _, _ in TRAITS:
+            row = next(x for x in t["rows"] if x["material"] == m and x["trait"] == tr)
+            cells.append(f"{row['before']:.3g} -> {row['after']:.3g} {'ok' if row['agrees'] else 'WRONG'}")
+        L.append(f"| {m} | " + " | ".join(cells) + " |")
+    n = res["neighbours"]
+    L += ["", "## Neighbours (100 released latents)", "",
+          f"Mean rendering PSNR to the {n['k']} nearest by latent distance: {n['mean_psnr_nearest']} dB; to "
+          f"{n['k']} random others: {n['mean_psnr_random']} dB; nearest ahead for {n['entries_where_nearest_win']} "
+          f"of {n['entries']} entries."]
+    e = res["explore"]
+    L += ["", "## brdfz explore on the 100-entry library", "",
+          f"{e['entries']} entries, {e['blends']} blends: {e['wall_s']} s wall ({e['reported_s']} s reported by the "
+          f"command), site {e['site_bytes'] / 1e6:.2f} MB; load average before {e['loadavg_before']}, after "
+          f"{e['loadavg_after']} (2 cores, shared)."]
+    return "\n".join(L) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--name", default="2026-12-16-latent-editing")
+    ap.add_argument("--screenshot", default=os.path.join(REPO, "docs", "explorer.png"))
+    ap.add_argument("--reencode", action="store_true", help="Encode the inputs again.")
+    ap.add_argument("-f", "--force", action="store_true")
+    args = ap.parse_args()
+
+    from brdfz.archive import read_archive
+    from brdfz.edit.explore import _exposure
+    from brdfz.edit.render import PointSphere
+    from brdfz.edit.space import space_of_runtime
+    from brdfz.runtime.model import NPRuntime
+
+    out_json = os.path.join(RESULTS, args.name + ".json")
+    if os.path.exists(out_json) and not args.force:
+        raise SystemExit(f"{out_json} exists (-f to overwrite)")
+    strips = os.path.join(RESULTS, args.name)
+    os.makedirs(strips, exist_ok=True)
+    runtime = NPRuntime()
+    space = space_of_runtime(runtime)
+    t0 = time.perf_counter()
+    arc = read_archive(inputs_library(args.reencode))
+    t_enc = time.perf_counter() - t0
+    scene = PointSphere()
+    exposure = _exposure([scene.render(space.entry_brdf(e)) for e in arc.latents()], scene.mask)
+    res = {"name": args.name, "model": runtime.name, "command": "python benchmarks/latent_editing.py --name " + args.name,
+           "inputs": {"library": os.path.relpath(os.path.join(CACHE, "inputs.brdfz"), REPO),
+                      "entries": arc.names(), "seconds": round(t_enc, 1)}}
+    res["smoothness"] = smoothness(arc, space, scene, exposure, strips)
+    rows = trait_table(arc, space)
+    res["traits"] = {"amount": AMOUNT, "rows": rows, "agree": sum(r["agrees"] for r in rows), "total": len(rows)}
+    lib, check = library100(os.path.join(CACHE, "lib100.brdfz"), runtime)
+    res["library100"] = check
+    res["neighbours"] = neighbour_quality(read_archive(lib), space, scene)
+    site = os.path.join(CACHE, "site")
+    res["explore"] = explore_timing(lib, site)
+    from brdfz.edit.browser import unavailable, visit
+
+    why = unavailable()
+    if why is None:
+        seen = visit(site, "gold-metallic-paint", args.screenshot, blend_step=2)
+        res["screenshot"] = {"path": os.path.relpath(args.screenshot, REPO), "neighbours": seen["neighbours"]}
+    else:
+        res["screenshot"] = {"skipped": why}
+    with open(out_json, "w") as f:
+        json.dump(res, f, indent=1)
+    with open(os.path.join(RESULTS, args.name + ".md"), "w") as f:
+        f.write(markdown(res))
+    print(markdown(res))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,239 @@
+"""brdfz mix / edit / near and the energy line of brdfz info, through the real CLI and the shipped model.
+
+The materials are embedded analytic ones, materialized as MERL tables and encoded by the default
+model's encoder (the paper's released model, which ships 21 trait directions); see edit_data.py.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from brdfz.archive import Archive, LatentEntry, MainnetEntry, read_archive, write_archive
+from brdfz.cli.main import cli
+
+MATERIALS = ["lambert-white", "ggx-red-plastic", "beckmann-gray-rough"]
+
+
+def run(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def brdfz(*args):
+    """The entry point in a subprocess: exit status and stderr exactly as users see them."""
+    return subprocess.run([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], capture_output=True,
+                          timeout=600, text=True)
+
+
+def one_line_error(r, *parts):
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("brdfz: error: "), r.stderr
+    for p in parts:
+        assert p in lines[0], lines[0]
+    assert "Traceback" not in r.stderr
+
+
+@pytest.fixture(scope="module")
+def work(tmp_path_factory):
+    from edit_data import encode_analytic
+
+    d = tmp_path_factory.mktemp("edit")
+    encode_analytic(d, MATERIALS)
+    r = run("add", d / "lib.brdfz", *[d / f"{m}.brdfz" for m in MATERIALS])
+    assert r.exit_code == 0, r.output
+    return d
+
+
+def z_of(path, name=None):
+    arc = read_archive(str(path))
+    e = arc[name] if name else arc.latents()[0]
+    return np.asarray(e.z, np.float64)
+
+
+def space_and_entry(path):
+    from brdfz.edit.space import space_for_entry
+
+    arc = read_archive(str(path))
+    e = arc.latents()[0]
+    return space_for_entry(e, arc), e
+
+
+# ---------------------------------------------------------------------------------------- mix
+
+
+def test_mix_interpolates_latents_and_its_albedo_moves_between_the_endpoints(work):
+    a, b = work / "lambert-white.brdfz", work / "beckmann-gray-rough.brdfz"
+    albedo = []
+    for t in (0.0, 0.25, 0.5, 0.75, 1.0):
+        out = work / f"mix-{t}.brdfz"
+        r = run("mix", a, b, "-t", t, "-o", out, "--json")
+        assert r.exit_code == 0, r.output
+        doc = json.loads(r.output)
+        np.testing.assert_allclose(z_of(out), (1 - t) * z_of(a) + t * z_of(b), atol=1e-6)
+        assert doc["weights"] == [1 - t, t]
+        albedo.append(doc["albedo_max"])
+    # The white Lambertian is far brighter than the grey rough one: the blend darkens on the way.
+    assert albedo[0] > albedo[-1]
+    assert all(x >= y - 1e-3 for x, y in zip(albedo, albedo[1:])), albedo
+    entry = read_archive(str(work / "mix-0.5.brdfz"))["mix"]
+    assert entry.metadata["extra"]["mix"] == {"inputs": ["lambert-white", "beckmann-gray-rough"],
+                                              "weights": [0.5, 0.5]}
+
+
+def test_mix_of_three_entries_of_a_library_with_weights(work):
+    lib = work / "lib.brdfz"
+    out = work / "mix3.brdfz"
+    r = run("mix", *[f"{lib}::{m}" for m in MATERIALS], "-w", "1,1,2", "-o", out, "--name", "blend")
+    assert r.exit_code == 0, r.output
+    expect = 0.25 * z_of(lib, MATERIALS[0]) + 0.25 * z_of(lib, MATERIALS[1]) + 0.5 * z_of(lib, MATERIALS[2])
+    np.testing.assert_allclose(z_of(out, "blend"), expect, atol=1e-6)
+    assert "max directional albedo" in r.output
+
+
+def test_mix_refuses_mainnet_entries_and_other_models(work):
+    from brdfz.archive.mainnet import random_layers
+
+    mn = work / "mainnet.brdfz"
+    write_archive(Archive([MainnetEntry("net", random_layers(seed=3), "float16")]), str(mn), force=True)
+    one_line_error(brdfz("mix", work / "lambert-white.brdfz", mn, "-o", work / "x.brdfz"),
+                   "mainnet entry", "not a latent")
+    z = z_of(work / "lambert-white.brdfz").astype(np.float32)
+    other = work / "other-model.brdfz"
+    write_archive(Archive([LatentEntry("alien", z, bytes(range(32)), "some-other-model")]), str(other), force=True)
+    one_line_error(brdfz("mix", work / "lambert-white.brdfz", other, "-o", work / "x.brdfz"),
+                   "different models")
+    assert not (work / "x.brdfz").exists()
+
+
+def test_mix_input_errors(work):
+    one_line_error(brdfz("mix", work / "lib.brdfz", work / "lambert-white.brdfz", "-o", work / "y.brdfz"),
+                   "3 BRDF entries", "::NAME")
+    one_line_error(brdfz("mix", f"{work / 'lib.brdfz'}::nope", work / "lambert-white.brdfz", "-o", work / "y.brdfz"),
+                   "no entry 'nope'")
+    one_line_error(brdfz("mix", work / "lambert-white.brdfz", work / "ggx-red-plastic.brdfz", "-w", "1,x",
+                         "-o", work / "y.brdfz"), "--weights")
+    (work / "exists.brdfz").write_bytes(b"keep")
+    one_line_error(brdfz("mix", work / "lambert-white.brdfz", work / "ggx-red-plastic.brdfz",
+                         "-o", work / "exists.brdfz"), "already exists")
+    assert (work / "exists.brdfz").read_bytes() == b"keep"
+
+
+# --------------------------------------------------------------------------------------- edit
+
+
+def test_list_traits_of_the_default_model():
+    r = run("edit", "--list-traits", "--json")
+    doc = json.loads(r.output)
+    assert len(doc["traits"]) == 21 and {"bright", "glossy", "metallic", "rough"} <= set(doc["traits"])
+    assert doc["source"]
+
+
+def test_bright_raises_the_measured_albedo(work):
+    from brdfz.edit.measure import albedo
+
+    src, out = work / "beckmann-gray-rough.brdfz", work / "brighter.brdfz"
+    r = run("edit", src, "--trait", "bright=+0.5", "-o", out)
+    assert r.exit_code == 0, r.output
+    s0, e0 = space_and_entry(src)
+    s1, e1 = space_and_entry(out)
+    assert albedo(s1.entry_brdf(e1)) > 1.1 * albedo(s0.entry_brdf(e0))
+    assert e1.metadata["extra"]["trait_edits"] == [["bright", 0.5]]
+    np.testing.assert_allclose(e1.z, e0.z + 0.5 * s0.traits["bright"], atol=1e-6)
+
+
+def test_glossy_narrows_the_specular_lobe(work):
+    from brdfz.edit.measure import lobe_width
+
+    src, out = work / "ggx-red-plastic.brdfz", work / "glossier.brdfz"
+    r = run("edit", src, "--trait", "glossy=+0.5", "-o", out)
+    assert r.exit_code == 0, r.output
+    s0, e0 = space_and_entry(src)
+    s1, e1 = space_and_entry(out)
+    assert lobe_width(s1.entry_brdf(e1)) < 0.9 * lobe_width(s0.entry_brdf(e0))
+
+
+def test_an_edit_that_creates_energy_is_warned_about(work):
+    out = work / "too-bright.brdfz"
+    r = brdfz("edit", work / "lambert-white.brdfz", "--trait", "bright=+3", "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert "brdfz: warning:" in r.stderr and "reflects more energy than it receives" in r.stderr
+    info = json.loads(run("info", out, "--json").output)
+    assert info["entries"][0]["albedo_max"] > 1
+    assert "> 1: reflects more than it receives" in run("info", out).output
+
+
+def test_edit_errors(work):
+    src = work / "ggx-red-plastic.brdfz"
+    one_line_error(brdfz("edit", src, "--trait", "glossy", "-o", work / "e.brdfz"), "NAME=AMOUNT")
+    one_line_error(brdfz("edit", src, "--trait", "shiny=1", "-o", work / "e.brdfz"), "no trait 'shiny'")
+    one_line_error(brdfz("edit", src, "--trait", "glossy=lots", "-o", work / "e.brdfz"), "not a number")
+    assert not (work / "e.brdfz").exists()
+
+
+def test_a_model_without_traits_says_so(work):
+    """Traits belong to the model they were made for: brdfz-np7 has none."""
+    from edit_data import encode_analytic
+
+    np7 = work / "np7"
+    np7.mkdir()
+    encode_analytic(np7, ["ggx-red-plastic"], model="np7")
+    out = np7 / "ggx-red-plastic.brdfz"
+    one_line_error(brdfz("edit", out, "--trait", "glossy=0.5", "-o", work / "np7-edit.brdfz"),
+                   "has no trait directions")
+    one_line_error(brdfz("edit", out, "--list-traits"), "has no trait directions")
+
+
+# --------------------------------------------------------------------------------------- near
+
+
+def test_near_orders_by_latent_distance_and_renders(work):
+    lib = work / "lib.brdfz"
+    arc = read_archive(str(lib))
+    twin = LatentEntry("twin-of-red", arc["ggx-red-plastic"].z, arc["ggx-red-plastic"].model_hash,
+                       arc["ggx-red-plastic"].model_name)
+    from brdfz.archive.mainnet import random_layers
+
+    big = Archive(list(arc.entries) + [twin, MainnetEntry("net", random_layers(seed=1), "float16")])
+    write_archive(big, str(work / "big.brdfz"), force=True)
+    r = run("near", work / "ggx-red-plastic.brdfz", work / "big.brdfz", "-k", "3", "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    names = [n["name"] for n in doc["neighbours"]]
+    # the query itself (same name, same latent) is left out; its twin is at distance 0, renders the same
+    assert names[0] == "twin-of-red" and "ggx-red-plastic" not in names and len(names) == 3
+    assert doc["neighbours"][0]["latent_distance"] == 0 and doc["neighbours"][0]["identical_rendering"]
+    d = [n["latent_distance"] for n in doc["neighbours"]]
+    assert d == sorted(d)
+    z = z_of(work / "ggx-red-plastic.brdfz")
+    for n in doc["neighbours"][1:]:
+        assert abs(n["latent_distance"] - np.linalg.norm(z_of(lib, n["name"]) - z)) < 1e-4
+        assert 0 < n["render_psnr_db"] < 80
+    assert doc["skipped"] == [{"name": "net", "why": "mainnet entry (no latent)"}]
+    text = run("near", work / "ggx-red-plastic.brdfz", work / "big.brdfz").output
+    assert "twin-of-red" in text and "skipped 1" in text
+
+
+# --------------------------------------------------------------------------------------- info
+
+
+def test_info_reports_the_directional_albedo(work):
+    from brdfz.edit.albedo import directional_albedo
+
+    path = work / "ggx-red-plastic.brdfz"
+    doc = json.loads(run("info", path, "--json").output)
+    e = doc["entries"][0]
+    s, entry = space_and_entry(path)
+    assert abs(e["albedo_max"] - directional_albedo(s.entry_brdf(entry)).max) < 1e-3
+    assert 0 < e["albedo_max"] < 1
+    assert "energy:    max directional albedo" in run("info", path).output
+    # no model for the entry: info still works and says why there is no number
+    alien = work / "alien.brdfz"
+    write_archive(Archive([LatentEntry("alien", entry.z, bytes(32), "nowhere-model")]), str(alien), force=True)
+    r = run("info", alien, "--json")
+    assert r.exit_code == 0
+    e = json.loads(r.output)["entries"][0]
+    assert e["albedo_max"] is None and "nowhere-model" in e["albedo_unavailable"]
