@@ -164,6 +164,8 @@ class BenchOptions:
     n_lights: int = DEFAULT_LIGHTS
     images_dir: str | None = None
     force: bool = False
+    renderer: str = "project"  # "project" (LitSphere) | "mitsuba" (brdfz.mitsuba.bench)
+    spp: int = 64  # Mitsuba only
 
 
 @dataclass
@@ -203,7 +205,12 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         states.append(st)
     progress(f"lighting: {len(envmaps)} environment(s), {options.n_lights} lights, "
              f"{options.resolution}x{options.resolution} sphere")
-    scenes = [LitSphere(env, options.resolution, options.n_lights) for env in envmaps]
+    if options.renderer == "mitsuba":
+        from ..mitsuba.bench import NOISE_FLOOR, mitsuba_scenes, noise_floor_row
+
+        scenes = mitsuba_scenes(envmaps, options.resolution, options.spp, log=progress)
+    else:
+        scenes = [LitSphere(env, options.resolution, options.n_lights) for env in envmaps]
     results = []
     for mi, mat in enumerate(materials):
         t0 = time.perf_counter()
@@ -211,7 +218,10 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         load_s = time.perf_counter() - t0
         progress(f"[{mi + 1}/{len(materials)}] {mat.name}: loaded in {load_s:.1f} s")
         ref_flat = lookup_values(ref)
-        ref_imgs = [sc.render(ref_flat) for sc in scenes]
+        ref_imgs = [sc.render_reference(mat, ref_flat) if hasattr(sc, "render_reference") else sc.render(ref_flat)
+                    for sc in scenes]
+        if options.renderer == "mitsuba":
+            results.append(noise_floor_row(mat.name, scenes))
         if options.images_dir:
             from .exr import write_exr
 
@@ -265,6 +275,7 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         "machine": machine_info(),
         "command": command or " ".join(["brdfz"] + sys.argv[1:]),
         "protocol": {
+            "renderer": _renderer_text(options, scenes),
             "resolution": options.resolution, "lights_requested": options.n_lights,
             "camera": "orthographic, from azimuth 180 deg (world -X) towards +X; image up +Z, right -Y",
             "envmap_orientation": "equirectangular, row 0 = zenith (+Z), column 0 = azimuth 0 (+X), "
@@ -281,12 +292,20 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         "skipped": [{"name": st.name, "reason": st.skipped} for st in states if st.skipped],
         "materials": [{"name": m.name, "source": m.source, "split": m.split, "path": m.path} for m in materials],
         "results": results,
-        "summary": summarize(results, [st.name for st in states if st.skipped is None or
-                                       any(r["method"] == st.name for r in results)],
+        "summary": summarize(results, ([NOISE_FLOOR] if options.renderer == "mitsuba" else [])
+                             + [st.name for st in states if st.skipped is None or
+                                any(r["method"] == st.name for r in results)],
                              [sc.envmap.name for sc in scenes]),
         "summary_by_split": _by_split(materials, results, states, scenes),
         "notes": notes,
     }
+
+
+def _renderer_text(options, scenes) -> str:
+    if options.renderer != "mitsuba":
+        return "project (median-cut lights, MERL floor lookup)"
+    return (f"mitsuba {scenes[0].variant if scenes else ''} (direct integrator, {options.spp} spp, seed 0; "
+            f"see brdfz/mitsuba/bench.py)")
 
 
 def _by_split(materials, results, states, scenes) -> dict:

@@ -49,13 +49,19 @@ def _split_list(values) -> list[str]:
               help="Write EXR renders and PNG previews (reference | reconstruction | error map).")
 @click.option("--plot", "plot_out", type=click.Path(dir_okay=False), default=None, metavar="OUT.png",
               help="Per-material PSNR bars and PSNR vs bytes (needs matplotlib).")
+@click.option("--renderer", type=click.Choice(["project", "mitsuba"]), default="project", show_default=True,
+              help="project: the sphere renderer of benchmarks/PROTOCOL.md; mitsuba: Mitsuba 3 with the brdfz "
+                   "plugin (RGL references through Mitsuba's measured plugin; a noise-floor row).")
+@click.option("--spp", type=click.IntRange(1, 1 << 16), default=64, show_default=True,
+              help="Samples per pixel with --renderer mitsuba.")
 @click.option("--no-per-material", is_flag=True, help="Only the mean rows on stdout.")
 @click.option("--list-methods", is_flag=True, help="List the registered methods and exit.")
 @force_option
 @quiet_option
 @verbose_option
 def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution, n_lights, reference_path,
-          json_out, md_out, images_dir, plot_out, no_per_material, list_methods, force, quiet, verbose):
+          json_out, md_out, images_dir, plot_out, renderer, spp, no_per_material, list_methods, force, quiet,
+          verbose):
     """Compare representations of measured BRDFs by size and by their look under light.
 
     FILES or DIRS: MERL .binary and RGL .bsdf (folders: their .binary/.bsdf files). With none, the
@@ -115,7 +121,8 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     argv = sys.argv[2:] if sys.argv[1:2] == ["bench"] else None  # None: called through the API
     command = ("brdfz bench " + " ".join(_quote(a) for a in argv)).strip() if argv is not None else "brdfz bench"
     report = run_bench(materials, envs, list(methods) or ["all"], ctx,
-                       BenchOptions(resolution, n_lights, images_dir, force), progress=log, command=command)
+                       BenchOptions(resolution, n_lights, images_dir, force, renderer, spp), progress=log,
+                       command=command)
     if not report["summary"]:
         raise BrdfzError("no method could run: " + "; ".join(f"{s['name']}: {s['reason']}"
                                                            for s in report["skipped"]))

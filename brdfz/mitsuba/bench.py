@@ -1,0 +1,112 @@
+"""``brdfz bench --renderer mitsuba``: the bench's comparison with Mitsuba 3 as the renderer.
+
+Each environment becomes one :class:`MitsubaSphere`, a drop-in for the project renderer's
+``LitSphere`` in ``brdfz.bench.runner``: the same sphere, camera and environment orientation
+(``brdfz.mitsuba.scene``), rendered by Mitsuba's ``direct`` integrator with ``spp`` samples per
+pixel and a fixed seed.
+
+* Reference of an RGL ``.bsdf`` input: Mitsuba's own ``measured`` plugin reading the original
+  file; no brdfz code is in that path.
+* Reference of a MERL table (and of every reconstruction): the table through the ``brdfz``
+  plugin's tabulated mode (linear interpolation), with the same sampler settings.
+* Same scene, camera, spp and seed for the reference and every reconstruction (with a table
+  reference the sample streams are then correlated, and part of the noise cancels in the
+  difference). Noise floor: the reference rendered again with another seed, against the
+  reference: what Monte Carlo noise alone costs in PSNR. A reconstruction whose PSNR is well
+  below it differs visibly from the reference; near or above it, the difference is within the
+  noise. It is reported as the pseudo-method ``noise-floor`` next to every method.
+
+Reconstructions are compared through their decoded tables (as in the project renderer), so a
+method's figure includes the table lookup but no per-method renderer difference. Tables are written
+to a temporary folder as MERL files for the plugin to read and removed afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+
+import numpy as np
+
+from ..brdf import MerlTable, merl_geometric_mask
+
+NOISE_FLOOR = "noise-floor"
+DEFAULT_SPP = 64
+
+
+class _Mask:
+    def __init__(self, mask):
+        self.mask = mask
+
+
+class MitsubaSphere:
+    """One environment rendered by Mitsuba: the interface of ``brdfz.bench.render.LitSphere``."""
+
+    def __init__(self, envmap, resolution: int, spp: int = DEFAULT_SPP, seed: int = 0, variant: str | None = None,
+                 log=None):
+        from . import set_variant
+        from .scene import sphere_mask
+
+        self.envmap = envmap
+        self.resolution, self.spp, self.seed = int(resolution), int(spp), int(seed)
+        self.variant = set_variant(variant, log)
+        self.sphere = _Mask(sphere_mask(self.resolution))
+        self.lights = ()  # Mitsuba samples the map itself: no median-cut lights
+        self.n_terms = 0
+        self._tmp = tempfile.mkdtemp(prefix="brdfz-mitsuba-bench-")
+        self.noise_floor: dict = {}
+
+    def close(self):
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __del__(self):
+        self.close()
+
+    def _render(self, bsdf: dict, seed: int) -> np.ndarray:
+        from .scene import render_scene, sphere_scene
+
+        img = render_scene(sphere_scene(bsdf, self.envmap.pixels, self.resolution, self.spp, seed), seed=seed)
+        return np.where(self.sphere.mask[..., None], img.astype(np.float64), 0.0)
+
+    def _table_bsdf(self, table) -> dict:
+        from ..formats.merl import write_merl
+
+        if isinstance(table, np.ndarray):  # the runner's flat lookup array: 0 where missing
+            rgb = table.reshape(90, 90, 180, 3).copy()
+            rgb[~merl_geometric_mask()] = np.nan
+            table = MerlTable.from_rgb(rgb)
+        path = os.path.join(self._tmp, "table.binary")
+        write_merl(table, path, force=True)
+        return {"type": "brdfz", "filename": path}
+
+    def render(self, table, reference_valid=None) -> np.ndarray:
+        """A table (MerlTable or the runner's flat f_r array) through the brdfz plugin's tabulated mode."""
+        return self._render(self._table_bsdf(table), self.seed)
+
+    def render_reference(self, material, flat) -> np.ndarray:
+        """The reference (the reconstructions' seed) and, for the noise floor, the same with another seed."""
+        from ..bench.render import psnr
+
+        if material.source == "rgl" and material.path:
+            bsdf = {"type": "measured", "filename": os.path.abspath(material.path)}
+        else:
+            bsdf = self._table_bsdf(flat)
+        ref = self._render(bsdf, self.seed)
+        again = self._render(bsdf, self.seed + 1)
+        self.noise_floor[material.name] = psnr(ref, again, self.sphere.mask)
+        return ref
+
+
+def mitsuba_scenes(envmaps, resolution: int, spp: int = DEFAULT_SPP, variant: str | None = None, log=None):
+    return [MitsubaSphere(env, resolution, spp, 0, variant, log) for env in envmaps]
+
+
+def noise_floor_row(material_name: str, scenes) -> dict:
+    """The pseudo-method row: reference against itself with another seed, per environment."""
+    ps = {}
+    for sc in scenes:
+        v = sc.noise_floor.get(material_name)
+        ps[sc.envmap.name] = None if v is None or not np.isfinite(v) else round(float(v), 4)
+    return {"material": material_name, "method": NOISE_FLOOR, "bytes": 0, "shared_bytes": 0, "psnr": ps,
+            "table_rmse": 0.0, "encode_s": 0.0, "decode_s": 0.0}
