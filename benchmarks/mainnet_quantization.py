@@ -117,14 +117,14 @@ def _split(report, material):
 def entry_sizes_of(folder: str) -> dict:
     """{variant: {material: bytes}} of the saved entries, under the current archive writer."""
     from brdfz.archive import read_archive
-    from brdfz.archive.sizes import archive_costs
+    from brdfz.archive.sizes import standalone_size
+    from brdfz.archive.storage import stored_form
 
     out = {}
     for v in VARIANTS:
         path = os.path.join(folder, f"{v}.brdfz")
         if os.path.isfile(path):
-            arc = read_archive(path)
-            out[v] = {e.name: c for e, c in zip(arc.entries, archive_costs([[e] for e in arc.entries]))}
+            out[v] = {e.name: standalone_size(stored_form(e)) for e in read_archive(path).entries}
     return out
 
 

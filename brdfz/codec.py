@@ -133,7 +133,7 @@ def decode_entry(entry, archive=None, runtime: NPRuntime | None = None, progress
         return decode_mainnet_table(entry.layers, name=entry.name)
     if isinstance(entry, LatentEntry):
         runtime = runtime or runtime_for(entry, archive)
-        if bytes(runtime.sha256) != bytes(entry.model_hash):
+        if not entry.matches_model(runtime.sha256):  # format 2.0 stores a 16-byte model ID
             raise ModelError(
                 f"entry {entry.name!r} needs model {entry.model_name} ({bytes(entry.model_hash).hex()[:16]}), "
                 f"but {runtime.name} ({runtime.sha256.hex()[:16]}) is loaded")
@@ -146,18 +146,18 @@ _RUNTIMES: dict = {}
 
 def runtime_for(entry, archive=None) -> NPRuntime:
     """The runtime whose decoder hash matches a latent entry: embedded in the archive, or shipped."""
-    key = bytes(entry.model_hash)
+    key = bytes(entry.model_id)  # the first 16 bytes of the model's SHA-256
     if key in _RUNTIMES:
         return _RUNTIMES[key]
     if archive is not None:
         for m in archive.models():
-            if bytes(m.sha256) == key:
+            if bytes(m.sha256)[:16] == key:
                 from .runtime.embedded import EmbeddedDecoder
 
                 _RUNTIMES[key] = EmbeddedDecoder(m)
                 return _RUNTIMES[key]
     rt = NPRuntime()
-    if bytes(rt.sha256) != key:
+    if bytes(rt.sha256)[:16] != key:
         raise ModelError(
             f"entry {entry.name!r} was encoded with model {entry.model_name} "
             f"({key.hex()[:16]}); the shipped model is {rt.name} ({rt.sha256.hex()[:16]}) and the "

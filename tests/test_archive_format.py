@@ -25,6 +25,7 @@ from brdfz.archive import (
 )
 from brdfz.archive import layout as L
 from brdfz.archive.entries import UnknownEntry
+from brdfz.archive.codec import encode_archive, encode_archive_v1
 from brdfz.archive.mainnet import (
     DEFAULT_WIDTHS, dequantize_int8, int8_scale, param_count, quantize_int8, random_layers,
 )
@@ -68,7 +69,7 @@ def test_golden_vector(row):
     assert hashlib.sha256(data).hexdigest() == row["sha256"]
     exp = _load(row["expected"])
     arc = Archive.from_bytes(data, path=row["file"])
-    assert "%d.%d" % arc.version == exp["format_version"] or exp["format_version"] == "1.0"
+    assert arc.version[0] == int(exp["format_version"][0])  # any minor of the vector's major version
     entries = [e for e in arc.entries if not isinstance(e, UnknownEntry)]
     assert [e.name for e in entries] == [d["name"] for d in exp["entries"]]
     skipped = [{"index": i, "name": e.name, "kind": e.kind_code} for i, e in enumerate(arc.entries) if isinstance(e, UnknownEntry)]
@@ -80,7 +81,14 @@ def test_golden_vector(row):
             assert e.dim == d["dim"]
             assert e.z.astype("<f4").tobytes().hex() == d["z_le_hex"]
             assert e.z.tolist() == d["z"]
-            assert e.model_hash.hex() == d["model_sha256"] and e.model_name == d["model_name"]
+            assert e.model_hash.hex() == d.get("model_sha256", d.get("model_id")) and e.model_name == d["model_name"]
+            if exp["format_version"] == "2.0":
+                assert e.dtype == d["dtype"]
+                if d["correction"] is None:
+                    assert e.correction is None
+                else:
+                    assert e.correction[0] == d["correction"]["kind"]
+                    assert e.correction[1].tolist() == d["correction"]["values"]
         elif d["kind"] == "mainnet":
             assert e.dtype == d["dtype"] and list(e.widths) == d["widths"] and e.n_params == d["params"]
             assert hashlib.sha256(e.quantized_bytes).hexdigest() == d["payload_sha256"]
@@ -103,11 +111,12 @@ def test_golden_vector(row):
         elif d["kind"] == "model":
             assert e.sha256_hex == d["sha256"] and len(e.onnx_bytes) == d["model_bytes"]
             assert e.onnx_bytes.hex() == d["content_hex"]
-    assert len(data) == 20 + sum(arc.sizes) == exp["file_bytes"]
+    assert len(data) == arc.header_size + sum(arc.sizes) == exp["file_bytes"]
     if exp["canonical"]:
         assert arc.sizes == exp["entry_sizes"]
-        if SAME_ZSTD:
-            assert arc.to_bytes() == data  # canonical: read -> write is byte-exact
+        if SAME_ZSTD:  # canonical: read -> write (with the writer of the file's version) is byte-exact
+            writer = encode_archive_v1 if exp["format_version"] == "1.0" else encode_archive
+            assert writer(arc.entries) == data
     # any valid file: write -> read -> write is byte-exact and keeps the entries
     again = arc.to_bytes()
     assert Archive.from_bytes(again).to_bytes() == again
@@ -144,7 +153,7 @@ def test_vectors_are_up_to_date(tmp_path):
 
 def test_vectors_are_small():
     total = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(VEC) for f in fs if "__pycache__" not in d)
-    assert total < 200_000
+    assert total < 240_000  # 1.0 and 2.0 vectors (2.0 added about 30 KB)
 
 
 # -------------------------------------------------------------------------- malformed vectors
@@ -198,19 +207,24 @@ def test_magic_is_not_text():
 
 
 def test_empty_archive_layout():
-    data = Archive().to_bytes()
+    data = encode_archive_v1([])
     assert data[:8] == MAGIC and data[8:10] == b"\x01\x00" and data[10:16] == bytes(6)
     assert struct.unpack("<I", data[16:20])[0] == zlib.crc32(data[:16])
     assert len(data) == 20
     assert Archive.from_bytes(data).entries == []
+    data = Archive().to_bytes()  # 2.0: version, flags, three 1-byte varints (0 entries, 0 models, no metadata)
+    assert data[:8] == MAGIC and data[8:14] == b"\x02\x00\x00\x00\x00\x00" and len(data) == 18
+    assert struct.unpack("<I", data[14:18])[0] == zlib.crc32(data[:14])
+    assert Archive.from_bytes(data).version == (2, 0)
 
 
 def test_running_crc_layout():
     arc = Archive([LatentEntry("a", [1, 2], H, "m"), MainnetEntry("b", random_layers((4, 3)), "float16")])
-    data = arc.to_bytes()
+    data = encode_archive_v1(arc.entries)
+    arc = Archive.from_bytes(data)
     pos, crc = 20, zlib.crc32(data[:16])
     assert struct.unpack_from("<I", data, 16)[0] == crc
-    for size in arc.entry_sizes():
+    for size in arc.sizes:
         crc = zlib.crc32(data[pos:pos + size - 4], crc)
         assert struct.unpack_from("<I", data, pos + size - 4)[0] == crc
         pos += size
@@ -220,7 +234,7 @@ def test_running_crc_layout():
 
 def _spans(arc):
     pos = 20
-    for s in arc.entry_sizes():
+    for s in arc.sizes:
         yield pos, s
         pos += s
 
@@ -228,19 +242,19 @@ def _spans(arc):
 def test_latent_body_layout():
     z = np.array([0.5, -2.0, 3.25], dtype=np.float32)
     e = LatentEntry("gold", z, H, "np-v1")
-    data = Archive([e]).to_bytes()
+    data = encode_archive_v1([e])
     kind, flags, nlen, mlen, blen = struct.unpack_from("<BBBII", data, 20)
     assert (kind, flags, nlen, mlen, blen) == (1, 0, 4, 0, 34 + 5 + 12)
     body = data[35:35 + blen]
     assert body[0] == 3 and body[1] == 5 and body[2:34] == H and body[34:39] == b"np-v1"
     assert np.frombuffer(body[39:], "<f4").tolist() == z.tolist()
-    assert entry_size(e) == 11 + 4 + blen + 4 == len(data) - 20
+    assert Archive.from_bytes(data).sizes == [11 + 4 + blen + 4] == [len(data) - 20]
 
 
 def test_mainnet_body_layout():
     layers = random_layers((4, 5, 3), seed=2)
     e = MainnetEntry("n", layers, "float32")
-    data = Archive([e]).to_bytes()
+    data = encode_archive_v1([e])
     body = data[20 + 12:-4]
     assert body[:3] == bytes([1, 1, 2]) and struct.unpack_from("<3H", body, 3) == (4, 5, 3)
     payload = zstd.ZstdDecompressor().decompress(body[9:])
@@ -266,7 +280,9 @@ def test_unknown_kind_is_kept_and_rewritten():
     arc = Archive.from_bytes(data)
     unk = arc.unknown()[0]
     assert unk.kind_code == 200 and unk.body.startswith(b"\x01\x02\x03")
-    assert arc.to_bytes() == data or not SAME_ZSTD
+    assert encode_archive_v1(arc.entries) == data or not SAME_ZSTD
+    again = Archive.from_bytes(arc.to_bytes())  # and into 2.0, kept
+    assert again.unknown()[0] == unk and again.version == (2, 0)
 
 
 # ------------------------------------------------------------------------------------- limits
@@ -396,7 +412,7 @@ def test_entry_validation_errors():
     with pytest.raises(InvalidEntryError, match="NaN"):
         LatentEntry("a", [1e39], H, "m")  # overflows float32
     with pytest.raises(InvalidEntryError, match="model name"):
-        LatentEntry("a", [0.0], H, "")
+        LatentEntry("a", [0.0], H, "m\n")
     with pytest.raises(InvalidEntryError, match="start with 4"):
         MainnetEntry("n", random_layers((5, 3)))
     with pytest.raises(InvalidEntryError, match="previous layer"):
@@ -455,11 +471,16 @@ def test_metadata_canonical_and_compressed_only_when_shorter():
     raw = encode_metadata(meta)
     assert raw == '{"errors":{"psnr_db":41.5},"source_file":"é.binary","source_format":"merl"}'.encode()
     assert encode_metadata({}) == b""
-    small = Archive([LatentEntry("a", [0.0], H, "m", meta)]).to_bytes()
+    small = encode_archive_v1([LatentEntry("a", [0.0], H, "m", meta)])
     assert small[21] == 0 and raw in small
     big = {"description": "abc " * 200}
-    data = Archive([LatentEntry("a", [0.0], H, "m", big)]).to_bytes()
+    data = encode_archive_v1([LatentEntry("a", [0.0], H, "m", big)])
     assert data[21] == 2 and Archive.from_bytes(data).get("a").metadata == big
+    # 2.0: the metadata block of the header, raw JSON array when zstd is not shorter
+    small = Archive([LatentEntry("a", [0.0], H, "m", meta)]).to_bytes()
+    assert small[10] == 0 and b"[" + raw + b"]" in small
+    data = Archive([LatentEntry("a", [0.0], H, "m", big)]).to_bytes()
+    assert data[10] == 1 and Archive.from_bytes(data).get("a").metadata == big
 
 
 def test_metadata_strictness():
@@ -594,7 +615,9 @@ def test_storage_targets():
     int8 = [entry_size(MainnetEntry(name, random_layers(seed=s), "int8")) for s in range(3)]
     fp16 = [entry_size(MainnetEntry(name, random_layers(seed=s), "float16")) for s in range(3)]
     assert max(int8) < 2600 and max(fp16) < 4500
-    assert entry_size(LatentEntry(name, np.zeros(7), H, "brdfz-np-7d-v1")) == 49 + 19 + 14 + 28
+    # 2.0 record: kind, flags, 3 one-byte varints, name, model index, dim, dtype, z, check
+    assert entry_size(LatentEntry(name, np.zeros(7), H, "brdfz-np-7d-v1")) == 5 + 19 + 3 + 28 + 4
+    assert entry_size(LatentEntry(name, np.zeros(7), H, "brdfz-np-7d-v1", dtype="float16")) == 5 + 19 + 3 + 14 + 4
 
 
 def _shader(wi, wo, layers):

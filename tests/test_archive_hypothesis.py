@@ -26,7 +26,7 @@ from hypothesis import strategies as st
 from brdfz.archive import (
     Archive, ArchiveError, ChecksumError, LatentEntry, MainnetEntry, ModelEntry, name_problem,
 )
-from brdfz.archive.codec import compress
+from brdfz.archive.codec import compress, encode_archive_v1
 from brdfz.archive.entries import UnknownEntry
 from brdfz.archive.mainnet import random_layers
 from brdfz.archive.metadata import SchemaViolation, decode_metadata, encode_metadata
@@ -73,18 +73,36 @@ full_metadata = st.fixed_dictionaries({}, optional={
 metadata = st.one_of(st.just({}), full_metadata)  # most entries in the wild carry little metadata
 
 
+# A few shared models (the 2.0 model table names each once) besides random ones; a model keeps one
+# name ("" = unnamed) so that the table's name is each entry's name.
+SHARED_MODELS = [(hashlib.sha256(b"m%d" % i).digest(), n) for i, n in enumerate(["np-7d", "", "other model/v2"])]
+f16_floats = st.floats(width=16, allow_nan=False, allow_infinity=False)
+compact_metadata = st.fixed_dictionaries({"errors": st.fixed_dictionaries({}, optional={
+    "mapped_rmse": st.floats(0, 1000, width=16), "psnr_db": f16_floats, "refine_energy_ratio": f16_floats,
+})}).filter(lambda m: m["errors"])
+latent_metadata = st.one_of(metadata, compact_metadata)
+
+
 @st.composite
 def latents(draw):
-    z = draw(st.lists(st.floats(width=32, allow_nan=False, allow_infinity=False), min_size=1, max_size=64))
-    return LatentEntry(draw(names), np.array(z, dtype=np.float32), draw(st.binary(min_size=32, max_size=32)),
-                       draw(model_names), draw(metadata))
+    dtype = draw(st.sampled_from(["float32", "float16"]))
+    floats = f16_floats if dtype == "float16" else st.floats(width=32, allow_nan=False, allow_infinity=False)
+    z = draw(st.lists(floats, min_size=1, max_size=64))
+    if draw(st.booleans()):
+        mhash, mname = draw(st.sampled_from(SHARED_MODELS))
+    else:
+        mhash = draw(st.binary(min_size=32, max_size=32) | st.binary(min_size=16, max_size=16))
+        mname = draw(model_names | st.just(""))
+    correction = draw(st.none() | st.lists(f16_floats, min_size=6, max_size=6).map(lambda v: (1, np.array(v))))
+    return LatentEntry(draw(names), np.array(z, dtype=np.float32), mhash, mname, draw(latent_metadata),
+                       dtype=dtype, correction=correction)
 
 
 @st.composite
 def mainnets(draw):
     hidden = draw(st.lists(st.integers(1, 12), max_size=4))
     widths = (4, *hidden, 3)
-    dtype = draw(st.sampled_from(["float32", "float16", "int8"]))
+    dtype = draw(st.sampled_from(["float32", "float16", "int8", "mixed"]))
     seed = draw(st.integers(0, 2 ** 32 - 1))
     rng = np.random.default_rng(seed)
     style = draw(st.sampled_from(["normal", "zeros", "tiny", "wide", "big"]))
@@ -98,7 +116,7 @@ def mainnets(draw):
         elif style == "wide":
             W = W * 10.0 ** rng.integers(-20, 4, size=W.shape)
         elif style == "big":
-            W = W * (1e4 if dtype == "float16" else 1e30)
+            W = W * (1e4 if dtype in ("float16", "mixed") else 1e30)
         layers.append((W.astype(np.float32), bias.astype(np.float32)))
     return MainnetEntry(draw(names), layers, dtype, draw(metadata))
 
@@ -129,7 +147,7 @@ def test_random_archives_round_trip_byte_exactly(arc):
     back = Archive.from_bytes(data)
     assert back.to_bytes() == data
     assert back == arc
-    assert back.sizes == arc.entry_sizes() and 20 + sum(back.sizes) == len(data)
+    assert back.sizes == arc.entry_sizes() and back.header_size + sum(back.sizes) == len(data)
     for a, b in zip(arc.mainnets(), back.mainnets()):
         assert all(np.array_equal(x, y) for la, lb in zip(a.stored_layers(), b.layers) for x, y in zip(la, lb))
 
@@ -177,8 +195,22 @@ def test_names_reader_and_writer_agree(name):
 _HEADER = b"\x9eBRZ\r\n\x1a\n\x01\x00\x00\x00"
 
 
+def _varint_at(data, pos):
+    value, shift = 0, 0
+    while True:
+        byte = data[pos]
+        value |= (byte & 0x7F) << shift
+        pos += 1
+        shift += 7
+        if not byte & 0x80 or shift >= 28:
+            return value, pos
+
+
 def _split(data: bytes):
-    """A valid file -> (header bytes 0-11, [(kind, flags, name, meta, body)])."""
+    """A valid file -> (header, [(kind, flags, name, meta, body)]). 1.x: header bytes 0-11; 2.x:
+    (bytes 0-10, the header bytes after Entry_Count up to Header_Check)."""
+    if data[8] == 2:
+        return _split2(data)
     count = struct.unpack_from("<I", data, 12)[0]
     pos, recs = 20, []
     for _ in range(count):
@@ -189,8 +221,44 @@ def _split(data: bytes):
     return data[:12], recs
 
 
-def _join(head12: bytes, recs, count=None) -> bytes:
+def _split2(data: bytes):
+    count, p = _varint_at(data, 11)
+    after_count = p
+    n_models, p = _varint_at(data, p)
+    mlen, p = _varint_at(data, p)
+    for _ in range(n_models):
+        p += 17 + data[p + 16]
+    p += mlen
+    head = (data[:11], data[after_count:p])
+    pos, recs = p + 4, []
+    for _ in range(count):
+        kind, flags = data[pos], data[pos + 1]
+        n, q = _varint_at(data, pos + 2)
+        m, q = _varint_at(data, q)
+        b, q = _varint_at(data, q)
+        recs.append((kind, flags, data[q:q + n], data[q + n:q + n + m], data[q + n + m:q + n + m + b]))
+        pos = q + n + m + b + 4
+    return head, recs
+
+
+def _join2(head, recs, count=None) -> bytes:
+    from brdfz.archive.varint import encode_varint
+
+    out_head = head[0] + encode_varint(len(recs) if count is None else count) + head[1]
+    crc = zlib.crc32(out_head)
+    out = [out_head, struct.pack("<I", crc)]
+    for kind, flags, name, meta, body in recs:
+        r = bytes([kind & 0xFF, flags & 0xFF]) + b"".join(encode_varint(len(x)) for x in (name, meta, body))
+        r += name + meta + body
+        crc = zlib.crc32(r, crc)
+        out += [r, struct.pack("<I", crc)]
+    return b"".join(out)
+
+
+def _join(head12, recs, count=None) -> bytes:
     """Records -> a file with consistent lengths and every check value recomputed."""
+    if isinstance(head12, tuple):
+        return _join2(head12, recs, count)
     head = head12 + struct.pack("<I", len(recs) if count is None else count)
     crc = zlib.crc32(head)
     out = [head, struct.pack("<I", crc)]
@@ -201,9 +269,40 @@ def _join(head12: bytes, recs, count=None) -> bytes:
     return b"".join(out)
 
 
+def _fix_checks2(data: bytes) -> bytes:
+    b = bytearray(data)
+    try:
+        count, p = _varint_at(b, 11)
+        n_models, p = _varint_at(b, p)
+        mlen, p = _varint_at(b, p)
+        for _ in range(min(n_models, 100)):
+            p += 17 + b[p + 16]
+        p += mlen
+        if p + 4 > len(b):
+            return data
+        crc = zlib.crc32(b[:p])
+        struct.pack_into("<I", b, p, crc)
+        pos = p + 4
+        for _ in range(min(count, 100)):
+            n, q = _varint_at(b, pos + 2)
+            m, q = _varint_at(b, q)
+            bl, q = _varint_at(b, q)
+            end = q + n + m + bl
+            if end + 4 > len(b):
+                break
+            crc = zlib.crc32(b[pos:end], crc)
+            struct.pack_into("<I", b, end, crc)
+            pos = end + 4
+    except IndexError:
+        pass
+    return bytes(b)
+
+
 def _fix_checks(data: bytes) -> bytes:
     """Recompute every check value along whatever structure the (corrupt) lengths describe."""
     b = bytearray(data)
+    if len(b) >= 18 and b[8] == 2:
+        return _fix_checks2(data)
     if len(b) < 20:
         return data
     crc = zlib.crc32(b[:16])
@@ -230,13 +329,20 @@ def _pool():
             with open(os.path.join(golden, f), "rb") as fh:
                 files.append(fh.read())
     h = hashlib.sha256(b"onnx-bytes" * 20).digest()
-    files.append(Archive([
+    every = [
         ModelEntry("np", b"onnx-bytes" * 20, {"source_format": "onnx"}),
         LatentEntry("a", np.linspace(-1, 1, 7), h, "np", {"description": "metadata " * 30}),
         MainnetEntry("f16", random_layers((4, 6, 3), seed=1), "float16", {"errors": {"psnr_db": 40.0}}),
         MainnetEntry("f32", random_layers((4, 3), seed=2), "float32"),
         MainnetEntry("i8", random_layers((4, 5, 5, 3), seed=3), "int8"),
         UnknownEntry("later", 77, b"opaque"),
+    ]
+    files.append(encode_archive_v1(every))
+    files.append(Archive(every + [  # 2.0: the fields 1.0 lacks
+        LatentEntry("b", np.linspace(-1, 1, 7), h[:16], "", {"errors": {"mapped_rmse": 0.5}}, dtype="float16",
+                    correction=(1, np.linspace(-0.5, 0.5, 6))),
+        LatentEntry("c", [1.0, 2.0], hashlib.sha256(b"other").digest(), "other", {"source_file": "c.binary"}),
+        MainnetEntry("mx", random_layers((4, 5, 5, 3), seed=4), "mixed"),
     ]).to_bytes())
     return files
 
@@ -355,9 +461,14 @@ def test_structural_corruption_gives_only_clean_errors(which, edits):
     for idx, edit in edits:
         op = edit[0]
         if op == "header":
-            h = bytearray(head)
-            h[8 + edit[1]] = edit[2]
-            head = bytes(h)
+            if isinstance(head, tuple):  # 2.x: version, minor, flags (offset 3 is Entry_Count: "count")
+                h = bytearray(head[0])
+                h[8 + min(edit[1], 2)] = edit[2]
+                head = (bytes(h), head[1])
+            else:
+                h = bytearray(head)
+                h[8 + edit[1]] = edit[2]
+                head = bytes(h)
             continue
         if op == "count":
             count = max(0, len(recs) + edit[1])
@@ -431,12 +542,15 @@ def _small_all_kinds() -> bytes:
     return Archive([
         ModelEntry("m", b"tiny"),
         LatentEntry("z", [0.5, -1.0], h, "m", {"source_format": "merl"}),
+        LatentEntry("y", [0.5, -1.0], h, "m", {"errors": {"mapped_rmse": 0.25}}, dtype="float16",
+                    correction=(1, [0.0, 0.5, -0.5, 0.25, 0.0, 1.0])),
         MainnetEntry("n", random_layers((4, 3), seed=0), "int8"),
+        MainnetEntry("x", random_layers((4, 2, 3), seed=0), "mixed"),
         UnknownEntry("u", 9, b"ab"),
     ]).to_bytes()
 
 
-@pytest.mark.parametrize("source", ["golden/latent-no-metadata.brdfz", "all-kinds"])
+@pytest.mark.parametrize("source", ["golden/latent-no-metadata.brdfz", "golden/v2-latent.brdfz", "all-kinds"])
 def test_every_single_byte_change_is_detected(source):
     if source == "all-kinds":
         data = _small_all_kinds()

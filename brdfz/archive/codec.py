@@ -1,4 +1,5 @@
-"""Byte-level encoder and decoder of spec/FORMAT.md (version 1.0). Archive objects live in container.py.
+"""Byte-level decoder of spec/FORMAT.md (versions 1.x here, 2.x in v2.py) and the 1.0 encoder (kept for
+test vectors; brdfz writes 2.0, v2.py). Archive objects live in container.py.
 
 Decoding runs in two passes so that no size is allocated before it is checked:
   1. structure: file header, every entry record (lengths against limits and the file, running
@@ -14,7 +15,6 @@ import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
-import zstandard as zstd
 
 from . import layout as L
 from .entries import (
@@ -25,6 +25,7 @@ from .errors import (
     LimitError, MetadataError, ModelHashError, ReservedBitError, TrailingDataError, TruncatedError,
     UnknownKindError, UnsupportedVersionError,
 )
+from .frames import compress, decompress, frame_header
 from .mainnet import decode_weights, payload_size
 from .metadata import SchemaViolation, decode_metadata, encode_metadata
 
@@ -32,63 +33,6 @@ _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
 _ENTRY_HEADER = struct.Struct("<BBBII")
 MAX_PAYLOAD = 4 * L.MAX_PARAMS + 8 * L.MAX_LAYERS  # the largest mainNet payload (float32)
-
-# --------------------------------------------------------------------------------------- zstd
-
-
-def compress(data: bytes, level: int = L.ZSTD_LEVEL) -> bytes:
-    """One zstd frame with Frame_Content_Size and Content_Checksum, no dictionary id."""
-    c = zstd.ZstdCompressor(level=level, write_checksum=True, write_content_size=True, write_dict_id=False)
-    return c.compress(data)
-
-
-@dataclass
-class _Frame:
-    view: memoryview
-    size: int  # declared Frame_Content_Size
-    what: str
-
-
-def _frame_header(view: memoryview, what: str, limit: int, where: str, expected: int | None = None) -> _Frame:
-    """Check a zstd frame's header (pass 1). Nothing is decompressed."""
-    head = bytes(view[:18])  # a frame header is at most 18 bytes
-    if len(head) < 4 or head[:4] != L.ZSTD_MAGIC:
-        raise CompressionError(f"{where}: {what} is not a zstd frame (bad frame magic)")
-    try:
-        fp = zstd.get_frame_parameters(head)
-    except zstd.ZstdError as e:
-        raise CompressionError(f"{where}: {what}: invalid zstd frame header ({e})") from None
-    if fp.content_size == zstd.CONTENTSIZE_UNKNOWN:
-        raise CompressionError(f"{where}: {what}: zstd frame lacks Frame_Content_Size")
-    if not fp.has_checksum:
-        raise CompressionError(f"{where}: {what}: zstd frame lacks Content_Checksum")
-    if fp.dict_id != 0:
-        raise CompressionError(f"{where}: {what}: zstd frame needs a dictionary ({fp.dict_id})")
-    if fp.window_size > L.MAX_WINDOW_BYTES:
-        raise LimitError(f"{where}: {what}: zstd Window_Size {fp.window_size} exceeds the limit {L.MAX_WINDOW_BYTES}")
-    if fp.content_size > limit:
-        raise LimitError(f"{where}: {what}: declared size {fp.content_size} exceeds the limit {limit}")
-    if expected is not None and fp.content_size != expected:
-        raise InvalidFieldError(
-            f"{where}: {what} size mismatch: zstd frame declares {fp.content_size} bytes, the entry needs {expected}"
-        )
-    return _Frame(view, int(fp.content_size), what)
-
-
-def _decompress(frame: _Frame, where: str) -> bytes:
-    dobj = zstd.ZstdDecompressor(max_window_size=L.MAX_WINDOW_BYTES).decompressobj()
-    try:
-        out = dobj.decompress(bytes(frame.view))
-    except zstd.ZstdError as e:
-        raise CompressionError(f"{where}: {frame.what}: corrupt zstd frame ({e})") from None
-    if not dobj.eof:
-        raise CompressionError(f"{where}: {frame.what}: truncated zstd frame")
-    if dobj.unused_data:
-        raise TrailingDataError(f"{where}: {frame.what}: {len(dobj.unused_data)} trailing bytes after the zstd frame")
-    if len(out) != frame.size:  # libzstd enforces this too
-        raise CompressionError(f"{where}: {frame.what}: zstd frame decoded to {len(out)} bytes, declares {frame.size}")
-    return out
-
 
 # ------------------------------------------------------------------------------------ encoding
 
@@ -109,6 +53,9 @@ def _encode_metadata_block(entry) -> tuple[bytes, int]:
 def _encode_body(entry) -> tuple[int, int, bytes]:
     """(kind code, flags, body) of one entry."""
     if isinstance(entry, LatentEntry):
+        if len(entry.model_hash) != 32 or not entry.model_name or entry.correction is not None:
+            raise InvalidEntryError(f"entry {entry.name!r}: format 1.0 needs the model's full SHA-256 and "
+                                    "name, and has no correction block")
         mname = entry.model_name.encode("utf-8")
         body = (
             bytes([entry.dim, len(mname)]) + entry.model_hash + mname + entry.z.astype("<f4").tobytes()
@@ -127,8 +74,10 @@ def _encode_body(entry) -> tuple[int, int, bytes]:
     raise InvalidEntryError(f"not an archive entry: {entry!r}")
 
 
-def encode_entry(entry) -> bytes:
-    """The entry record without its trailing Entry_Check (which depends on the preceding bytes)."""
+def encode_entry_v1(entry) -> bytes:
+    """Format 1.0: the entry record without its trailing Entry_Check (which depends on the preceding bytes)."""
+    if isinstance(entry, MainnetEntry) and L.DTYPE_CODES[entry.dtype] not in L.V1_DTYPE_CODES:
+        raise InvalidEntryError(f"entry {entry.name!r}: format 1.0 has no mainnet dtype {entry.dtype}")
     kind, flags, body = _encode_body(entry)
     meta, mflag = _encode_metadata_block(entry)
     name = entry.name.encode("utf-8")
@@ -137,26 +86,22 @@ def encode_entry(entry) -> bytes:
     return _ENTRY_HEADER.pack(kind, flags | mflag, len(name), len(meta), len(body)) + name + meta + body
 
 
-def entry_size(entry) -> int:
-    """Bytes the entry takes in an archive: header, name, metadata, body and its 4-byte check."""
-    return len(encode_entry(entry)) + L.CHECK_SIZE
-
-
-def encode_archive(entries) -> bytes:
+def encode_archive_v1(entries) -> bytes:
+    """A format 1.0 file (kept for the 1.0 test vectors and compatibility tests; brdfz writes 2.0)."""
     entries = list(entries)
     if len(entries) > L.MAX_ENTRIES:
         raise InvalidEntryError(f"{len(entries)} entries, the limit is {L.MAX_ENTRIES}")
-    head = L.MAGIC + bytes([L.VERSION_MAJOR, L.VERSION_MINOR]) + _U16.pack(0) + _U32.pack(len(entries))
+    head = L.MAGIC + bytes([1, 0]) + _U16.pack(0) + _U32.pack(len(entries))
     crc = zlib.crc32(head)
     parts = [head, _U32.pack(crc)]
     total = len(head) + 4
     decoded = 0
     for e in entries:
-        rec = encode_entry(e)
+        rec = encode_entry_v1(e)
         crc = zlib.crc32(rec, crc)
         parts += [rec, _U32.pack(crc)]
         total += len(rec) + 4
-        decoded += _decoded_size(e)
+        decoded += decoded_size(e)
     if total > L.MAX_FILE_SIZE:
         raise InvalidEntryError(f"archive would be {total} bytes, the limit is {L.MAX_FILE_SIZE}")
     if decoded > L.MAX_DECODED_TOTAL:
@@ -164,7 +109,7 @@ def encode_archive(entries) -> bytes:
     return b"".join(parts)
 
 
-def _decoded_size(e) -> int:
+def decoded_size(e) -> int:
     n = len(encode_metadata(e.metadata))  # an upper bound of the metadata frame's content
     if isinstance(e, MainnetEntry):
         n += len(e.quantized_bytes)
@@ -200,6 +145,7 @@ class Decoded:
     entries: list
     skipped: list  # (index, name, kind) of unknown optional entries (also kept as UnknownEntry)
     sizes: list  # bytes each entry takes in the file, check included
+    header_size: int = L.FILE_HEADER_SIZE  # bytes of the file header (2.0: model table, metadata block)
 
 
 def decode_archive(data, path: str = "<bytes>") -> Decoded:
@@ -222,10 +168,14 @@ def _decode(mv: memoryview, path: str) -> Decoded:
     if n < 10:
         raise TruncatedError(f"truncated file header ({n} of {L.FILE_HEADER_SIZE} bytes)", offset=n)
     major, minor = mv[8], mv[9]
-    if major != L.VERSION_MAJOR:
+    if major not in L.READ_MAJORS:
         raise UnsupportedVersionError(
-            f"unsupported version {major}.{minor} (this reader reads version {L.VERSION_MAJOR}.x)", offset=8
+            f"unsupported version {major}.{minor} (this reader reads versions 1.x and 2.x)", offset=8
         )
+    if major == 2:
+        from .v2 import decode_v2
+
+        return decode_v2(mv)
     if n < L.FILE_HEADER_SIZE:
         raise TruncatedError(f"truncated file header ({n} of {L.FILE_HEADER_SIZE} bytes)", offset=n)
     crc = zlib.crc32(mv[:16])
@@ -282,7 +232,8 @@ def _decode(mv: memoryview, path: str) -> Decoded:
         names.add(name)
         p += nlen
         rec = _Record(i, pos, kind, eflags, name, mv[p:p + mlen], mv[p + mlen:end])
-        _plan(rec)
+        rec.meta_of = _metadata_plan(rec)
+        plan_body(rec, 1)
         records.append(rec)
         pos = end + L.CHECK_SIZE
     if pos != n:
@@ -295,7 +246,7 @@ def _decode(mv: memoryview, path: str) -> Decoded:
     # ---- pass 2: contents
     entries, skipped, sizes, hashes = [], [], [], {}
     for r in records:
-        outs = [_decompress(f, r.where) for f in r.frames]  # metadata frame first, then the body's
+        outs = [decompress(f, r.where) for f in r.frames]  # metadata frame first, then the body's
         meta = r.meta_of(outs)  # validated here; entries are built without it (no second check,
         entry = r.build(outs, {})  # and no canonical-size check: the spec limits the stored form)
         entry.metadata = meta
@@ -309,7 +260,7 @@ def _decode(mv: memoryview, path: str) -> Decoded:
             skipped.append((r.index, r.name, r.kind))
         entries.append(entry)
         sizes.append(L.ENTRY_HEADER_SIZE + len(r.name.encode()) + len(r.meta) + len(r.body) + L.CHECK_SIZE)
-    return Decoded((major, minor), entries, skipped, sizes)
+    return Decoded((major, minor), entries, skipped, sizes, L.FILE_HEADER_SIZE)
 
 
 def _metadata_plan(rec: _Record):
@@ -317,7 +268,7 @@ def _metadata_plan(rec: _Record):
     if rec.flags & L.FLAG_METADATA_ZSTD:
         if len(rec.meta) == 0:
             raise MetadataError(f"{rec.where}: invalid metadata: Metadata_Zstd is set but Metadata_Length is 0")
-        rec.frames.append(_frame_header(rec.meta, "metadata", L.MAX_METADATA_BYTES, rec.where))
+        rec.frames.append(frame_header(rec.meta, "metadata", L.MAX_METADATA_BYTES, rec.where))
         slot = len(rec.frames) - 1
         return lambda outs: _parse_metadata(rec, outs[slot])
     raw = bytes(rec.meta)
@@ -331,10 +282,13 @@ def _parse_metadata(rec: _Record, raw: bytes) -> dict:
         raise MetadataError(f"{rec.where}: invalid metadata: {e}") from None
 
 
-def _plan(rec: _Record) -> None:
-    rec.meta_of = _metadata_plan(rec)
+def plan_body(rec: _Record, major: int, plan_latent=None) -> None:
+    """Pass 1 of an entry's body (the kind's fixed fields, frame headers); sets ``rec.build``.
+    ``plan_latent(rec)`` plans a 2.0 latent body (its layout differs from 1.x)."""
     body, where = rec.body, rec.where
-    if rec.kind == L.KIND_LATENT:
+    if rec.kind == L.KIND_LATENT and plan_latent is not None:
+        plan_latent(rec)
+    elif rec.kind == L.KIND_LATENT:
         if len(body) < L.LATENT_FIXED_SIZE:
             raise InvalidFieldError(f"{where}: latent body size mismatch ({len(body)} bytes, at least {L.LATENT_FIXED_SIZE})")
         d, mlen = body[0], body[1]
@@ -361,7 +315,7 @@ def _plan(rec: _Record) -> None:
         arch, code, nl = body[0], body[1], body[2]
         if arch != L.MAINNET_ARCH_V1:
             raise InvalidFieldError(f"{where}: unsupported mainnet architecture {arch}")
-        if code not in L.DTYPE_NAMES:
+        if code not in L.DTYPE_NAMES or (major == 1 and code not in L.V1_DTYPE_CODES):
             raise InvalidFieldError(f"{where}: unknown mainnet dtype code {code}")
         dtype = L.DTYPE_NAMES[code]
         if not 1 <= nl <= L.MAX_LAYERS:
@@ -375,7 +329,7 @@ def _plan(rec: _Record) -> None:
             cls = LimitError if "limit" in why else InvalidFieldError
             raise cls(f"{where}: invalid mainnet widths: {why}")
         need = payload_size(widths, dtype)
-        rec.frames.append(_frame_header(body[head:], "mainnet payload", MAX_PAYLOAD, where, expected=need))
+        rec.frames.append(frame_header(body[head:], "mainnet payload", MAX_PAYLOAD, where, expected=need))
         slot = len(rec.frames) - 1
 
         def build_mainnet(outs, m):
@@ -396,7 +350,7 @@ def _plan(rec: _Record) -> None:
         if fmt != L.MODEL_FORMAT_ONNX:
             raise InvalidFieldError(f"{where}: unsupported model format {fmt}")
         digest = bytes(body[1:33])
-        rec.frames.append(_frame_header(body[33:], "model", L.MAX_MODEL_BYTES, where))
+        rec.frames.append(frame_header(body[33:], "model", L.MAX_MODEL_BYTES, where))
         slot = len(rec.frames) - 1
 
         def build_model(outs, m):
@@ -417,3 +371,28 @@ def _plan(rec: _Record) -> None:
         rec.build = lambda outs, meta: UnknownEntry(rec.name, rec.kind, raw, meta)
     else:
         raise UnknownKindError(f"{where}: unknown entry kind {rec.kind} without the Optional flag (cannot skip it)")
+
+
+# ------------------------------------------------------------------- the current writer (2.0)
+
+
+def encode_archive(entries) -> bytes:
+    """A canonical format 2.0 file of ``entries`` (what brdfz writes)."""
+    from .v2 import encode_archive_v2
+
+    return encode_archive_v2(entries)[0]
+
+
+def encode_entry(entry) -> bytes:
+    """The 2.0 entry record without its Entry_Check (in an archive whose model table starts with the
+    entry's model; JSON metadata goes to the file header's metadata block, not here)."""
+    from .v2 import encode_record
+
+    models = {entry.model_id: 0} if isinstance(entry, LatentEntry) else {}
+    return encode_record(entry, models)[0]
+
+
+def entry_size(entry) -> int:
+    """Bytes the entry's record takes in a 2.0 archive (header, name, compact metadata, body, check);
+    shared header costs (model table, metadata block) are in :mod:`brdfz.archive.sizes`."""
+    return len(encode_entry(entry)) + L.CHECK_SIZE

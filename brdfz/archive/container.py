@@ -18,7 +18,8 @@ _MISSING = object()
 class Archive:
     """Entries in file order. Names are unique; at most one embedded model per SHA-256.
 
-    ``version`` is the (major, minor) read from a file; writing always produces version 1.0.
+    ``version`` is the (major, minor) read from a file; writing always produces version 2.0 (a 1.x
+    file, or a library mixing entries read from both, is rewritten whole into 2.0).
     Entries of unknown optional kinds read from a file are kept (``UnknownEntry``) and written back.
     """
 
@@ -26,6 +27,7 @@ class Archive:
         self.entries: list = []
         self.version = tuple(version)
         self.sizes: list[int] | None = None  # bytes per entry as read from a file
+        self.header_size: int | None = None  # bytes of the file header as read
         for e in entries:
             self.add(e)
 
@@ -41,6 +43,7 @@ class Archive:
         arc.entries = d.entries
         arc.version = d.version
         arc.sizes = d.sizes
+        arc.header_size = d.header_size
         return arc
 
     # ---- queries
@@ -76,7 +79,7 @@ class Archive:
     def model_for(self, latent: LatentEntry) -> ModelEntry | None:
         """The embedded model that decodes ``latent`` (matched by SHA-256), if any."""
         for m in self.models():
-            if m.sha256 == latent.model_hash:
+            if latent.matches_model(m.sha256):
                 return m
         return None
 
@@ -84,7 +87,8 @@ class Archive:
         return all(self.model_for(z) is not None for z in self.latents())
 
     def entry_sizes(self) -> list[int]:
-        """Bytes each entry takes in the written file (header, name, metadata, body, check)."""
+        """Bytes each entry's record takes in the written file (header, name, compact metadata, body,
+        check); shared header costs: :mod:`brdfz.archive.sizes`."""
         return [entry_size(e) for e in self.entries]
 
     def __len__(self):
@@ -120,7 +124,7 @@ class Archive:
             self.entries.append(entry)
         else:
             self.entries[at] = entry
-        self.sizes = None
+        self.sizes = self.header_size = None
 
     def remove(self, name: str):
         """Remove and return the entry called ``name`` (EntryNotFoundError if none)."""

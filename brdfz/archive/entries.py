@@ -96,39 +96,109 @@ class _Entry:
         return json.dumps(self.metadata, sort_keys=True)
 
 
+LATENT_DTYPES = ("float32", "float16")
+DEFAULT_LATENT_DTYPE = "float16"  # what `brdfz encode` stores (format 2.0; 1.0 files are float32)
+CORRECTION_GAIN_OFFSET = 1  # correction kind 1: per-channel log-gain and mapped offset (6 values)
+# Kind bit 2: the latent was encoded from f_r times the mean cosine (cos theta_i + cos theta_o)/2, the
+# form in which the released model learned EPFL/RGL materials; the decoder divides by it (before
+# any gain). Kind 2: that alone (no values); kind 3: that and the gain/offset of kind 1.
+CORRECTION_MEAN_COS = 2
+CORRECTION_SIZES = {CORRECTION_GAIN_OFFSET: 6, CORRECTION_MEAN_COS: 0, CORRECTION_GAIN_OFFSET | CORRECTION_MEAN_COS: 6}
+
+
+def _float16_exact(a, what: str, name) -> np.ndarray:
+    """``a`` rounded to float16 (nearest even) and back to float32; refuses values beyond float16."""
+    with np.errstate(over="ignore"):
+        h = np.asarray(a, dtype=np.float32).astype(np.float16)
+    if not np.all(np.isfinite(h)):
+        raise InvalidEntryError(f"entry {name!r}: {what} holds a value outside the float16 range (|v| > 65504)")
+    return _frozen(h.astype(np.float32))
+
+
 class LatentEntry(_Entry):
-    """A latent vector z (float32, 1 <= d <= 64) and the identity of the model that decodes it."""
+    """A latent vector z (1 <= d <= 64) and the identity of the model that decodes it.
+
+    ``model_hash`` is the model file's SHA-256 (32 bytes), or its first 16 bytes (the model ID that
+    format 2.0 stores); :meth:`matches_model` compares either with a full SHA-256. ``model_name``
+    may be "" (not recorded). ``dtype`` is the storage of z: "float32" or "float16" (z is rounded
+    to float16 here, so the entry equals what a reader gets back). ``correction`` is None or
+    ``(kind, values)``: kind 1 (:data:`CORRECTION_GAIN_OFFSET`) holds 6 float16 values v, applied
+    by the decoder as y_c += v[3 + c] on the mapped output, then f_r,c *= exp(v[c]) after the
+    inverse value mapping (c = R, G, B; spec/FORMAT.md section 7.1).
+    """
 
     kind = "latent"
     kind_code = L.KIND_LATENT
 
-    def __init__(self, name: str, z, model_hash: bytes, model_name: str, metadata: dict | None = None):
+    def __init__(self, name: str, z, model_hash: bytes, model_name: str, metadata: dict | None = None,
+                 dtype: str = "float32", correction=None):
         self.name = _check_name(name)
         z = np.asarray(z)
         if z.ndim != 1 or not 1 <= z.size <= L.MAX_LATENT_DIM:
             raise InvalidEntryError(f"entry {name!r}: latent must be a vector of 1 to {L.MAX_LATENT_DIM} values, got shape {z.shape}")
+        if dtype not in LATENT_DTYPES:
+            raise InvalidEntryError(f"entry {name!r}: latent dtype must be float32 or float16, got {dtype!r}")
+        self.dtype = dtype
         with np.errstate(over="ignore"):
             self.z = _frozen(z)
         if not np.all(np.isfinite(self.z)):
             raise InvalidEntryError(f"entry {name!r}: latent holds NaN or infinite values (as float32)")
-        if not isinstance(model_hash, (bytes, bytearray)) or len(model_hash) != 32:
-            raise InvalidEntryError(f"entry {name!r}: model_hash must be 32 bytes (SHA-256)")
+        if dtype == "float16":
+            self.z = _float16_exact(self.z, "the latent", name)
+        if not isinstance(model_hash, (bytes, bytearray)) or len(model_hash) not in (16, 32):
+            raise InvalidEntryError(f"entry {name!r}: model_hash must be the model's SHA-256 (32 bytes) or its "
+                                    "first 16 bytes")
         self.model_hash = bytes(model_hash)
-        why = text_problem(model_name, L.MAX_MODEL_NAME_BYTES)
+        why = None if model_name == "" else text_problem(model_name, L.MAX_MODEL_NAME_BYTES)
         if why:
             raise InvalidEntryError(f"entry {name!r}: invalid model name {model_name!r}: {why}")
         self.model_name = model_name
+        self.correction = _check_correction(name, correction)
         self.metadata = _check_metadata(name, metadata)
 
     @property
     def dim(self) -> int:
         return int(self.z.size)
 
+    @property
+    def model_id(self) -> bytes:
+        """The 16-byte model ID of format 2.0: the first 16 bytes of the model's SHA-256."""
+        return self.model_hash[:L.MODEL_ID_SIZE]
+
+    def matches_model(self, sha256: bytes) -> bool:
+        """True if the model whose SHA-256 is ``sha256`` (32 bytes) is the one this entry names."""
+        return bytes(sha256)[:len(self.model_hash)] == self.model_hash
+
     def _key(self):
-        return (self.name, self.z.tobytes(), self.model_hash, self.model_name, self._meta_key())
+        corr = None if self.correction is None else (self.correction[0], self.correction[1].tobytes())
+        # the model is identified by its 16-byte ID (what 2.0 stores): an entry read from a 1.0 file
+        # (full SHA-256) equals the same entry written to and read from 2.0
+        return (self.name, self.z.tobytes(), self.model_id, self.model_name, self.dtype, corr, self._meta_key())
 
     def __repr__(self):
-        return f"LatentEntry({self.name!r}, d={self.dim}, model={self.model_name!r})"
+        extra = "" if self.correction is None else f", correction kind {self.correction[0]}"
+        return f"LatentEntry({self.name!r}, d={self.dim} {self.dtype}, model={self.model_name or self.model_hash.hex()[:12]!r}{extra})"
+
+
+def _check_correction(name, correction):
+    if correction is None:
+        return None
+    try:
+        kind, values = correction
+    except (TypeError, ValueError):
+        raise InvalidEntryError(f"entry {name!r}: correction must be None or (kind, values)") from None
+    if not isinstance(kind, (int, np.integer)) or not 1 <= int(kind) <= 255:
+        raise InvalidEntryError(f"entry {name!r}: correction kind must be 1 to 255, got {kind!r}")
+    kind = int(kind)
+    if kind not in CORRECTION_SIZES:
+        raise InvalidEntryError(f"entry {name!r}: unknown correction kind {kind} (known: {sorted(CORRECTION_SIZES)})")
+    v = np.asarray(values)
+    if v.ndim != 1 or v.size != CORRECTION_SIZES[kind]:
+        raise InvalidEntryError(f"entry {name!r}: correction kind {kind} needs {CORRECTION_SIZES[kind]} values, got shape {v.shape}")
+    with np.errstate(over="ignore"):
+        if not np.all(np.isfinite(v.astype(np.float32))):
+            raise InvalidEntryError(f"entry {name!r}: correction holds NaN or infinite values")
+    return kind, _float16_exact(v, "the correction", name)
 
 
 class MainnetEntry(_Entry):

@@ -287,16 +287,15 @@ def _finite_float(s: str) -> float:
     return v
 
 
-def decode_metadata(raw: bytes) -> dict:
-    """Strict parse of one metadata document (already decompressed), then schema validation."""
+def _strict_json(raw: bytes, max_depth: int):
     try:
         text = bytes(raw).decode("utf-8")
     except UnicodeDecodeError as e:
         raise SchemaViolation(f"not valid UTF-8 ({e.reason} at byte {e.start})") from None
-    if _max_depth(bytes(raw)) > MAX_METADATA_DEPTH:
-        raise SchemaViolation(f"JSON nested deeper than {MAX_METADATA_DEPTH} levels")
+    if _max_depth(bytes(raw)) > max_depth:
+        raise SchemaViolation(f"JSON nested deeper than {max_depth} levels")
     try:
-        meta = json.loads(
+        return json.loads(
             text, object_pairs_hook=_no_duplicates, parse_constant=_reject_constant,
             parse_float=_finite_float,
         )
@@ -305,5 +304,32 @@ def decode_metadata(raw: bytes) -> dict:
     except (ValueError, RecursionError) as e:
         msg = e.msg if isinstance(e, json.JSONDecodeError) else str(e)
         raise SchemaViolation(f"not valid JSON ({msg[:80]})") from None
+
+
+def decode_metadata(raw: bytes) -> dict:
+    """Strict parse of one metadata document (already decompressed), then schema validation."""
+    meta = _strict_json(raw, MAX_METADATA_DEPTH)
     validate_metadata(meta)
     return meta
+
+
+def encode_metadata_list(metas) -> bytes:
+    """Format 2.0's metadata block: the canonical JSON array of the entries' canonical objects."""
+    parts = [encode_metadata(m) for m in metas]
+    if any(not p for p in parts):
+        raise SchemaViolation("an empty metadata object does not go into the metadata block")
+    return b"[" + b",".join(parts) + b"]"
+
+
+def decode_metadata_list(raw: bytes) -> list[dict]:
+    """Strict parse of format 2.0's metadata block: a JSON array of metadata objects (the array is
+    one more level: each object may nest 32 levels as in 1.0), each validated."""
+    value = _strict_json(raw, MAX_METADATA_DEPTH + 1)
+    if not isinstance(value, list):
+        raise SchemaViolation(f"the metadata block must be a JSON array, got {_json_type(value)}")
+    for i, meta in enumerate(value):
+        try:
+            validate_metadata(meta)
+        except SchemaViolation as e:
+            raise SchemaViolation(f"element [{i}]: {e}") from None
+    return value

@@ -5,8 +5,9 @@ Both run the real encode path (``brdfz.codec``): observations -> ONNX encoder ->
 from the dense table the bench uses as the reference; in mainnet mode the fine-tuning set also
 holds 32,768 points of the file's own interpolation at random angles (not at the bin centres), as
 for any .bsdf input of ``brdfz encode`` (``brdfz.runtime.mainnet.mainnet_from_latent``).
-Storage is the archive entry's own size (header included); ``shared_bytes`` is the decoder graph
-a latent needs (counted once, Eq. 13).
+Storage is bytes per BRDF in a library of the benched materials (``brdfz.archive.sizes.entry_cost``:
+the entry's record and metadata plus its share of the file header and model table, format 2.0);
+``shared_bytes`` is the decoder graph a latent needs (counted once, Eq. 13).
 A mainnet entry needs no shared data.
 """
 
@@ -41,6 +42,7 @@ class _Ours(Method):
         if self.mode == "mainnet" and not self.runtime.has("hypernet"):
             raise MethodUnavailable(f"model {self.runtime.name} has no hyperNet")
         self.shared_bytes = len(self.runtime.decoder_bytes) if self.mode == "latent" else 0
+        self.library_size = max(1, len(ctx.materials))  # the benched materials as one library
 
     def encode_settings(self):
         from ..codec import EncodeSettings
@@ -48,12 +50,14 @@ class _Ours(Method):
         return EncodeSettings(mode=self.mode)  # brdfz encode's defaults
 
     def encode(self, table: MerlTable) -> Encoded:
-        from ..archive import entry_size
+        from ..archive.sizes import entry_cost
+        from ..archive.storage import stored_form
         from ..codec import encode_observations
 
         res = encode_observations(_observations(table), self.runtime, self.encode_settings(),
                                   name=table.name or "brdf")
-        return Encoded(payload=res.entry, nbytes=entry_size(res.entry), meta={"seconds": res.seconds})
+        entry = stored_form(res.entry)  # as brdfz encode stores it (float16 latent, compact metadata)
+        return Encoded(payload=entry, nbytes=round(entry_cost(entry, self.library_size)), meta={"seconds": res.seconds})
 
     def decode(self, encoded: Encoded) -> MerlTable:
         from ..codec import decode_entry

@@ -31,15 +31,17 @@ def entry_info(arc, e, size: int) -> dict:
     d = {"name": e.name, "kind": e.kind, "size_bytes": size, "metadata": e.metadata}
     if isinstance(e, LatentEntry):
         model = arc.model_for(e)
-        d.update(dim=e.dim, dtype="float32", z=[float(v) for v in e.z], model_name=e.model_name,
+        d.update(dim=e.dim, dtype=e.dtype, z=[float(v) for v in e.z], model_name=e.model_name,
                  model_sha256=e.model_hash.hex(), model_embedded=model is not None,
-                 model_entry=model.name if model else None)
+                 model_entry=model.name if model else None,
+                 correction=None if e.correction is None else
+                 {"kind": e.correction[0], "values": [float(v) for v in e.correction[1]]})
     elif isinstance(e, MainnetEntry):
         d.update(dtype=e.dtype, widths=list(e.widths), params=e.n_params,
                  quantization=_quantization(e.dtype), payload_bytes=len(e.quantized_bytes))
     elif isinstance(e, ModelEntry):
         d.update(format="onnx", sha256=e.sha256_hex, model_bytes=len(e.onnx_bytes),
-                 used_by=[z.name for z in arc.latents() if z.model_hash == e.sha256])
+                 used_by=[z.name for z in arc.latents() if z.matches_model(e.sha256)])
     else:
         d.update(kind_code=e.kind_code, optional=True, body_bytes=len(e.body))
     return d
@@ -47,7 +49,8 @@ def entry_info(arc, e, size: int) -> dict:
 
 def _quantization(dtype: str) -> str:
     return {"float32": "none (IEEE binary32)", "float16": "IEEE binary16 (round to nearest even)",
-            "int8": "per-tensor float32 scale, value = scale * q, q in [-127, 127]"}[dtype]
+            "int8": "per-tensor float32 scale, value = scale * q, q in [-127, 127]",
+            "mixed": "layer 1 float16; int8 weights with a per-tensor float32 scale after it; float16 biases"}[dtype]
 
 
 def _read(path):
@@ -73,7 +76,7 @@ def info_cmd(file, as_json):
     for e, d in zip(arc.entries, entries):
         if d["kind"] in ("latent", "mainnet"):
             d.update(energy_info(e, arc))
-    total = 20 + sum(sizes)
+    total = (arc.header_size if arc.header_size is not None else len(arc.to_bytes()) - sum(sizes)) + sum(sizes)
     doc = {"path": file, "format": "brdfz", "format_version": "%d.%d" % arc.version, "file_bytes": total,
            "entry_count": len(arc), "self_contained": arc.is_self_contained(), "entries": entries}
     if as_json:
@@ -87,10 +90,14 @@ def info_cmd(file, as_json):
         click.echo(f"    kind:      {d['kind']}" + (f" (code {d['kind_code']}, optional, skipped)" if d["kind"] == "unknown" else ""))
         click.echo(f"    size:      {d['size_bytes']:,} bytes")
         if d["kind"] == "latent":
-            click.echo(f"    latent:    {d['dim']}-D float32 [{', '.join(f'{v:.6g}' for v in d['z'])}]")
+            click.echo(f"    latent:    {d['dim']}-D {d['dtype']} [{', '.join(f'{v:.6g}' for v in d['z'])}]")
+            if d["correction"]:
+                click.echo(f"    correction: kind {d['correction']['kind']} "
+                           f"[{', '.join(f'{v:.4g}' for v in d['correction']['values'])}]")
             emb = f"embedded as '{d['model_entry']}'" if d["model_embedded"] else "not embedded"
-            click.echo(f"    model:     {d['model_name']} ({emb})")
-            click.echo(f"    sha256:    {d['model_sha256']}")
+            click.echo(f"    model:     {d['model_name'] or '(name not recorded)'} ({emb})")
+            label = "sha256:   " if len(d["model_sha256"]) == 64 else "model id: "  # 2.0 stores 16 bytes
+            click.echo(f"    {label} {d['model_sha256']}")
         elif d["kind"] == "mainnet":
             click.echo(f"    network:   {'-'.join(map(str, d['widths']))} ({d['params']:,} parameters), ReLU MLP")
             click.echo(f"    weights:   {d['dtype']}: {d['quantization']}")
@@ -113,7 +120,7 @@ def info_cmd(file, as_json):
 
 def _detail(d: dict) -> str:
     if d["kind"] == "latent":
-        return f"d={d['dim']} {d['model_name']}" + ("" if d["model_embedded"] else " (model not embedded)")
+        return f"d={d['dim']} {d['model_name'] or d['model_sha256'][:16]}" + ("" if d["model_embedded"] else " (model not embedded)")
     if d["kind"] == "mainnet":
         return f"{d['dtype']} {'-'.join(map(str, d['widths']))}"
     if d["kind"] == "model":

@@ -8,6 +8,7 @@ import sys
 
 import click
 
+from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_METADATA
 from .common import Progress, emit_json, force_option, json_option, quiet_option, verbose_option
 
 
@@ -34,10 +35,15 @@ def _default_output(path: str, new_ext: str) -> str:
 @click.option("--refine-weighting", type=click.Choice(["render", "uniform"]), default=None,
               help="Refinement error weights: render = what a rendering sees (cos_i cos_o), the latent "
                    "default; uniform = every entry alike, the mainnet default.")
-@click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "int8", "float32"]), default="float16",
+@click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed", "int8", "float32"]), default="float16",
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
               help="mainnet: fine-tuning steps on the observations.")
+@click.option("--latent-dtype", type=click.Choice(["float16", "float32"]), default=DEFAULT_LATENT_DTYPE,
+              show_default=True, help="latent: storage of z (archive format 2.0).")
+@click.option("--metadata", "metadata_mode", type=click.Choice(["compact", "full"]), default=DEFAULT_METADATA,
+              show_default=True, help="compact: only the encoder's error estimates (a few bytes); full: also "
+                                      "source file, encoder settings and the model's name.")
 @click.option("--fraction", type=click.FloatRange(0, 1, min_open=True), default=1.0,
               help="Use only this random fraction of the observations (sparse-input experiments).")
 @click.option("--name", "entry_name", default=None, help="Entry name (default: input file name without extension).")
@@ -51,9 +57,11 @@ def _default_output(path: str, new_ext: str) -> str:
 @verbose_option
 @json_option
 def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_dtype, finetune_steps, fraction, entry_name,
-           embed_model, model_path, seed, keep, remove_input, force, quiet, verbose, as_json):
+           embed_model, model_path, seed, keep, remove_input, force, quiet, verbose, as_json, latent_dtype,
+           metadata_mode):
     """Encode MERL .binary / RGL .bsdf files ('-' = stdin) into .brdfz archives."""
     from ..archive import Archive, ModelEntry, write_archive
+    from ..archive.storage import stored_form
     from ..codec import EncodeSettings, encode_observations
     from ..errors import BrdfzError
     from ..fileio import read_input
@@ -85,6 +93,7 @@ def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_d
             data = read_input(p) if p == "-" else _read(p)
             obs = load_observations(p, data)
             res = encode_observations(obs, runtime, settings, source_file=p, name=entry_name)
+            res.entry = stored_form(res.entry, metadata_mode, latent_dtype)
             entries.append(res.entry)
             rows.append({"input": p, "entry": res.entry.name, "mode": mode, "observations": res.n_observations,
                          "seconds": {k: round(v, 4) for k, v in res.seconds.items()}})

@@ -20,6 +20,7 @@ import json
 import os
 import struct
 import sys
+import types
 import zlib
 
 import numpy as np
@@ -27,12 +28,14 @@ import zstandard as zstd
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(os.path.dirname(HERE)))  # the repository root, for brdfz
+sys.path.insert(0, HERE)  # vectors_v2
 
 from brdfz.archive import Archive, LatentEntry, MainnetEntry, ModelEntry, UnknownEntry  # noqa: E402
-from brdfz.archive.codec import compress  # noqa: E402
+from brdfz.archive.codec import compress, encode_archive_v1, encode_entry_v1  # noqa: E402
 from brdfz.archive.mainnet import (  # noqa: E402
     mainnet_eval, mainnet_features, quantize_int8, random_layers, unmap_output,
 )
+import vectors_v2  # noqa: E402
 
 MAGIC = b"\x9eBRZ\r\n\x1a\n"
 u8, u16, u32 = (lambda v: struct.pack("<B", v)), (lambda v: struct.pack("<H", v)), (lambda v: struct.pack("<I", v))
@@ -161,11 +164,16 @@ def _nested(a):
     return [_floats(row) for row in a] if a.ndim == 2 else _floats(a)
 
 
-def expected_entry(e, stored_layers=None):
+def expected_entry(e, version="1.0"):
     d = {"name": e.name, "kind": e.kind, "metadata": e.metadata}
-    if isinstance(e, LatentEntry):
+    if isinstance(e, LatentEntry) and version == "1.0":
         d.update(dim=e.dim, z=_floats(e.z), z_le_hex=e.z.astype("<f4").tobytes().hex(),
                  model_sha256=e.model_hash.hex(), model_name=e.model_name)
+    elif isinstance(e, LatentEntry):  # 2.0: z as float32 values (exact), the 16-byte model ID
+        d.update(dim=e.dim, dtype=e.dtype, z=_floats(e.z), z_le_hex=e.z.astype("<f4").tobytes().hex(),
+                 model_id=e.model_id.hex(), model_name=e.model_name,
+                 correction=None if e.correction is None else {"kind": e.correction[0],
+                                                              "values": _floats(e.correction[1])})
     elif isinstance(e, MainnetEntry):
         d.update(dtype=e.dtype, widths=list(e.widths), params=e.n_params,
                  payload_sha256=hashlib.sha256(e.quantized_bytes).hexdigest())
@@ -198,19 +206,23 @@ def golden():
     """name -> (bytes, expected json, description)."""
     out = {}
 
-    def add(name, entries, desc, data=None, canonical=True, skipped=()):
+    def add(name, entries, desc, data=None, canonical=True, skipped=(), version="1.0"):
         arc = Archive(entries)
-        raw = arc.to_bytes() if data is None else data
+        if data is not None:
+            raw = data
+        else:
+            raw = encode_archive_v1(entries) if version == "1.0" else arc.to_bytes()
         exp = {
             "description": desc,
-            "format_version": "1.0",
-            "canonical": canonical,  # re-encoding the decoded entries gives these exact bytes
+            "format_version": version,
+            "canonical": canonical,  # re-encoding the entries (writer of this version) gives these bytes
             "file_bytes": len(raw),
-            "entries": [expected_entry(e) for e in entries if not isinstance(e, UnknownEntry)],
+            "entries": [expected_entry(e, version) for e in entries if not isinstance(e, UnknownEntry)],
             "skipped": list(skipped),
         }
         if canonical:
-            exp["entry_sizes"] = arc.entry_sizes()
+            exp["entry_sizes"] = (
+                [len(encode_entry_v1(e)) + 4 for e in entries] if version == "1.0" else arc.entry_sizes())
         out[name] = (raw, exp, desc)
 
     add("empty", [], "an archive with no entries (20 bytes: the file header)")
@@ -249,6 +261,7 @@ def golden():
     add("noncanonical-metadata", [LatentEntry("g", Z_GOLD, MODEL_SHA, MODEL_NAME, {"source_format": "merl", "errors": {"psnr_db": 41.5}})],
         "valid but non-canonical metadata JSON (whitespace, exponent): readers accept it",
         data=archive([record(1, "g", latent_body(), meta_ws)]), canonical=False)
+    vectors_v2.golden_v2(add, types.SimpleNamespace(**globals()))
     return out
 
 
@@ -282,7 +295,6 @@ def malformed():
     add("bad-magic-text", b"hello, world\n", "bad_magic", "not a brdfz archive", "a text file")
     add("magic-flipped", flip(base, 0, 0x80), "bad_magic", "not a brdfz archive", "high bit of byte 0 cleared (7-bit transfer)")
     add("magic-crlf", base[:4] + b"\r\r\n" + base[6:], "bad_magic", "not a brdfz archive", "CR LF turned into CR CR LF")
-    add("version-2.0", archive([lat], major=2), "unsupported_version", "unsupported version 2.0", "Version_Major = 2")
     add("version-0.9", archive([lat], major=0, minor=9), "unsupported_version", "unsupported version 0.9", "Version_Major = 0")
     add("version-255.255", archive([lat], major=255, minor=255), "unsupported_version", "unsupported version 255.255", "Version_Major = 255")
     add("header-check-flipped", flip(base, 16), "checksum", "file header checksum mismatch", "one bit of Header_Check flipped")
@@ -463,6 +475,7 @@ def malformed():
     add("decoded-total-oversized", archive(bomb), "limit", "declare 1140850688 bytes in all, the limit is 1073741824",
         "17 model entries whose frames declare 64 MiB each (1.06 GiB in all); the frames are headers only: a "
         "decoder following the spec's order stops before decompressing anything")
+    vectors_v2.malformed_v2(add, types.SimpleNamespace(**globals()))
     return out
 
 
@@ -493,7 +506,7 @@ def write_all(folder: str) -> None:
             if f.endswith((".brdfz", ".json")):
                 os.unlink(os.path.join(d, f))
     gold = golden()
-    manifest = {"format_version": "1.0", "zstd_version": ".".join(map(str, zstd.ZSTD_VERSION)), "golden": []}
+    manifest = {"format_version": "2.0", "zstd_version": ".".join(map(str, zstd.ZSTD_VERSION)), "golden": []}
     for name, (raw, exp, desc) in gold.items():
         with open(os.path.join(gdir, name + ".brdfz"), "wb") as f:
             f.write(raw)
@@ -510,7 +523,7 @@ def write_all(folder: str) -> None:
             f.write(raw)
         rows.append({"file": f"malformed/{name}.brdfz", "error": cat, "message": msg, "bytes": len(raw), "description": desc})
     with open(os.path.join(mdir, "manifest.json"), "w", encoding="utf-8") as f:
-        f.write(dumps({"format_version": "1.0", "malformed": rows}) + "\n")
+        f.write(dumps({"format_version": "2.0", "malformed": rows}) + "\n")
     write_readme(folder, gold, bad)
 
 
