@@ -275,8 +275,8 @@ def decode_v2(mv: memoryview) -> Decoded:
                             f"{n_json} entries take theirs from it")
     entries, skipped, sizes, hashes = [], [], [], {}
     for r in records:
+        meta = r.meta_of(()) if r.json_slot is None else metas[r.json_slot]  # compact: no frames
         outs = [decompress(f, r.where) for f in r.frames]
-        meta = r.meta_of(outs) if r.json_slot is None else metas[r.json_slot]
         entry = r.build(outs, {})
         entry.metadata = meta
         if isinstance(entry, ModelEntry):
