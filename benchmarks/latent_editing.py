@@ -86,20 +86,47 @@ def smoothness(arc, space, scene, exposure, out_dir):
             f = space.brdf(z, mc, corr)
             curve.append({"t": round(float(t), 2), "albedo": albedo(f), "lobe_width": lobe_width(f)})
             thumbs.append(tonemap(scene.render(f), exposure))
-        props = {}
-        for p in ("albedo", "lobe_width"):
-            v = np.array([c[p] for c in curve])
-            d = np.diff(v)
-            mono = bool(np.all(d >= 0) or np.all(d <= 0))
-            mean = float(np.mean(np.abs(d)))
-            ratio = float(np.max(np.abs(d)) / mean) if mean > 0 else 0.0
-            props[p] = {"monotone": mono, "max_step_over_mean": round(ratio, 3), "passes": mono and ratio <= 3}
+        props = {p: pair_passes([c[p] for c in curve]) for p in ("albedo", "lobe_width")}
         strip = f"pair-{a}--{b}.png"
         with open(os.path.join(out_dir, strip), "wb") as fh:
             fh.write(png_bytes(side_by_side(*thumbs)))
         rows.append({"a": a, "b": b, "mean_cos": mc, "curve": curve, "properties": props, "strip": strip,
                      "passes": any(v["passes"] for v in props.values())})
     return rows
+
+
+def pair_passes(values) -> dict:
+    v = np.asarray(values, np.float64)
+    d = np.diff(v)
+    mono = bool(np.all(d >= 0) or np.all(d <= 0))
+    mean = float(np.mean(np.abs(d)))
+    ratio = float(np.max(np.abs(d)) / mean) if mean > 0 else 0.0
+    return {"monotone": mono, "max_step_over_mean": round(ratio, 3), "passes": mono and ratio <= 3}
+
+
+def all_pairs(arc, space):
+    """The same criterion on every pair of the encoded inputs (no thumbnails)."""
+    from brdfz.edit.measure import albedo, lobe_width
+    from brdfz.edit.mix import blend
+
+    ents = arc.latents()
+    rows = []
+    for i in range(len(ents)):
+        for j in range(i + 1, len(ents)):
+            curves = {"albedo": [], "lobe_width": []}
+            for t in np.linspace(0, 1, STEPS):
+                z, corr, mc = blend([ents[i], ents[j]], [1 - t, t])
+                f = space.brdf(z, mc, corr)
+                curves["albedo"].append(albedo(f))
+                curves["lobe_width"].append(lobe_width(f))
+            props = {p: pair_passes(v) for p, v in curves.items()}
+            props["log_lobe_width"] = pair_passes(np.log10(curves["lobe_width"]))
+            rows.append({"a": ents[i].name, "b": ents[j].name, "properties": props})
+    n = len(rows)
+    count = {p: sum(r["properties"][p]["passes"] for r in rows) for p in ("albedo", "lobe_width", "log_lobe_width")}
+    either = sum(r["properties"]["albedo"]["passes"] or r["properties"]["lobe_width"]["passes"] for r in rows)
+    mono = {p: sum(r["properties"][p]["monotone"] for r in rows) for p in ("albedo", "lobe_width")}
+    return {"pairs": n, "passes": count, "passes_albedo_or_lobe_width": either, "monotone": mono, "rows": rows}
 
 
 def trait_table(arc, space):
@@ -165,12 +192,17 @@ def neighbour_quality(arc, space, scene, k=5, seed=0):
 
 
 def explore_timing(lib: str, site: str):
+    import resource
+
     load0 = os.getloadavg()
     env = dict(os.environ, BRDFZ_THREADS="2")
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     out, wall = brdfz("explore", lib, "-o", site, "-f", "--json", env=env)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     doc = json.loads(out)
     size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(site) for f in fs)
-    return {"wall_s": round(wall, 1), "reported_s": doc["seconds"], "site_bytes": size, "entries": doc["entries"],
+    return {"wall_s": round(wall, 1), "reported_s": doc["seconds"], "cpu_s": round(cpu, 1), "site_bytes": size, "entries": doc["entries"],
             "blends": doc["interpolations"], "loadavg_before": [round(x, 2) for x in load0],
             "loadavg_after": [round(x, 2) for x in os.getloadavg()], "command": f"brdfz explore {lib} -o {site} -f"}
 
@@ -190,6 +222,12 @@ def markdown(res) -> str:
               "|---|" + "---:|" * len(r["curve"]),
               "| albedo | " + " | ".join(f"{c['albedo']:.4f}" for c in r["curve"]) + " |",
               "| lobe width (deg) | " + " | ".join(f"{c['lobe_width']:.2f}" for c in r["curve"]) + " |"]
+    if "all_pairs" in res:
+        a = res["all_pairs"]
+        L += ["", f"All {a['pairs']} pairs of the encoded inputs, same criterion: albedo passes {a['passes']['albedo']}, "
+              f"lobe width {a['passes']['lobe_width']}, either {a['passes_albedo_or_lobe_width']}; monotone: albedo "
+              f"{a['monotone']['albedo']}, lobe width {a['monotone']['lobe_width']}; log10 lobe width passes "
+              f"{a['passes']['log_lobe_width']} (a diagnostic: widths span three decades)."]
     t = res["traits"]
     L += ["", f"## Trait edits (+{AMOUNT} along each unit direction): {t['agree']}/{t['total']} agree "
           f"({100 * t['agree'] / t['total']:.0f}%)", "",
@@ -209,7 +247,7 @@ def markdown(res) -> str:
     e = res["explore"]
     L += ["", "## brdfz explore on the 100-entry library", "",
           f"{e['entries']} entries, {e['blends']} blends: {e['wall_s']} s wall ({e['reported_s']} s reported by the "
-          f"command), site {e['site_bytes'] / 1e6:.2f} MB; load average before {e['loadavg_before']}, after "
+          f"command; {e['cpu_s']} CPU s), site {e['site_bytes'] / 1e6:.2f} MB; load average before {e['loadavg_before']}, after "
           f"{e['loadavg_after']} (2 cores, shared)."]
     return "\n".join(L) + "\n"
 
@@ -219,8 +257,22 @@ def main():
     ap.add_argument("--name", default="2026-12-16-latent-editing")
     ap.add_argument("--screenshot", default=os.path.join(REPO, "docs", "explorer.png"))
     ap.add_argument("--reencode", action="store_true", help="Encode the inputs again.")
+    ap.add_argument("--explore-only", action="store_true",
+                    help="Only time brdfz explore on the 100-entry library (results NAME-explore.json).")
     ap.add_argument("-f", "--force", action="store_true")
     args = ap.parse_args()
+    if args.explore_only:
+        from brdfz.runtime.model import NPRuntime
+
+        lib, _ = library100(os.path.join(CACHE, "lib100.brdfz"), NPRuntime())
+        res = explore_timing(lib, os.path.join(CACHE, "site"))
+        path = os.path.join(RESULTS, args.name + "-explore.json")
+        runs = json.load(open(path)) if os.path.exists(path) else []
+        runs.append(res)
+        with open(path, "w") as f:
+            json.dump(runs, f, indent=1)
+        print(json.dumps(res))
+        return
 
     from brdfz.archive import read_archive
     from brdfz.edit.explore import _exposure
@@ -244,6 +296,7 @@ def main():
            "inputs": {"library": os.path.relpath(os.path.join(CACHE, "inputs.brdfz"), REPO),
                       "entries": arc.names(), "seconds": round(t_enc, 1)}}
     res["smoothness"] = smoothness(arc, space, scene, exposure, strips)
+    res["all_pairs"] = all_pairs(arc, space)
     rows = trait_table(arc, space)
     res["traits"] = {"amount": AMOUNT, "rows": rows, "agree": sum(r["agrees"] for r in rows), "total": len(rows)}
     lib, check = library100(os.path.join(CACHE, "lib100.brdfz"), runtime)

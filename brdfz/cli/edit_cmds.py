@@ -65,7 +65,8 @@ def _report(output, entry, archive, quiet, as_json, extra=None):
     if as_json:
         emit_json(doc)
     elif not quiet:
-        click.echo(f"{output}: {entry.name!r} ({entry.model_name}), max directional albedo {alb.max:.3f}"
+        model = entry.model_name or f"model {bytes(entry.model_hash)[:8].hex()}"
+        click.echo(f"{output}: {entry.name!r} ({model}), max directional albedo {alb.max:.3f}"
                    f" at theta_o {alb.argmax_theta_o:g} deg")
 
 
@@ -209,7 +210,7 @@ def near_cmd(query, library, k, no_psnr, as_json):
     if as_json:
         emit_json(res.to_dict())
         return
-    click.echo(f"# {qentry.name}: nearest in {library} ({qentry.model_name})")
+    click.echo(f"# {qentry.name}: nearest in {library} ({qentry.model_name or bytes(qentry.model_hash)[:8].hex()})")
     click.echo(f"{'rank':>4}  {'latent dist':>11}  {'render PSNR':>11}  name")
     for i, n in enumerate(res.neighbours, 1):
         p = "-" if n.psnr_db is None else f"{n.psnr_db:.2f} dB"

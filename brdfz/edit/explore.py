@@ -69,7 +69,7 @@ def pca_2d(Z: np.ndarray):
 def library_latents(archive):
     """The latent entries of the model most of the library's latents use; others with a reason."""
     from ..archive import LatentEntry, ModelEntry
-    from .space import model_key
+    from .space import model_key, model_label
 
     lat = [e for e in archive.entries if isinstance(e, LatentEntry)]
     if not lat:
@@ -81,7 +81,7 @@ def library_latents(archive):
     keep = [e for e in lat if model_key(e) == best]
     skipped = [(e.name, f"{e.kind} entry (no latent)") for e in archive.entries
                if not isinstance(e, (LatentEntry, ModelEntry))]
-    skipped += [(e.name, f"latent of another model ({e.model_name})") for e in lat if model_key(e) != best]
+    skipped += [(e.name, f"latent of another model ({model_label(e)})") for e in lat if model_key(e) != best]
     return keep, skipped
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import BrdfzError
-from .space import model_key
+from .space import model_key, model_label
 
 MIX_SOURCE = "brdfz"
 
@@ -106,8 +106,7 @@ def mix_entries(entries, weights, name: str = "mix"):
     for e in entries[1:]:
         if model_key(e) != model_key(first):
             raise BrdfzError(
-                f"entries {first.name!r} ({first.model_name}, {bytes(first.model_hash).hex()[:12]}) and "
-                f"{e.name!r} ({e.model_name}, {bytes(e.model_hash).hex()[:12]}) belong to different "
+                f"entries {first.name!r} ({model_label(first)}) and {e.name!r} ({model_label(e)}) belong to different "
                 f"models; only latents of the same model can be mixed")
         if e.dim != first.dim:
             raise BrdfzError(f"entries {first.name!r} and {e.name!r} have latents of {first.dim} and {e.dim} values")

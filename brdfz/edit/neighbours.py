@@ -48,7 +48,7 @@ def _neighbour_dict(n: Neighbour) -> dict:
 def candidates(query, library_entries):
     """Latent entries of the query's model; the others with the reason they are skipped."""
     from ..archive import LatentEntry, ModelEntry
-    from .space import model_key
+    from .space import model_key, model_label
 
     keep, skipped = [], []
     for e in library_entries:
@@ -57,7 +57,7 @@ def candidates(query, library_entries):
         if not isinstance(e, LatentEntry):
             skipped.append((e.name, f"{e.kind} entry (no latent)"))
         elif model_key(e) != model_key(query):
-            skipped.append((e.name, f"latent of another model ({e.model_name})"))
+            skipped.append((e.name, f"latent of another model ({model_label(e)})"))
         else:
             keep.append(e)
     return keep, skipped
@@ -77,6 +77,7 @@ def nearest(query_z, latents, k: int, exclude: int | None = None):
 def near(query, library_entries, space, k: int = 5, psnr: bool = True, envmap=None) -> NearResult:
     """The k latent entries of the library nearest the query's latent (itself excluded if present)."""
     from .mix import _check_latent
+    from .space import model_label
 
     _check_latent(query, "near")
     if k < 1:
@@ -84,7 +85,7 @@ def near(query, library_entries, space, k: int = 5, psnr: bool = True, envmap=No
     keep, skipped = candidates(query, library_entries)
     keep = [e for e in keep if not (e.name == query.name and np.array_equal(e.z, query.z))]
     if not keep:
-        raise BrdfzError(f"no latent entry of model {query.model_name} to compare with")
+        raise BrdfzError(f"no latent entry of {model_label(query)} to compare with")
     idx, dist = nearest(query.z, [e.z for e in keep], k)
     result = NearResult(query.name, [Neighbour(keep[i].name, float(d)) for i, d in zip(idx, dist)], skipped)
     if psnr:

@@ -27,6 +27,11 @@ def model_key(entry) -> bytes:
     return bytes(entry.model_hash)[:16]
 
 
+def model_label(entry) -> str:
+    """The entry's model for messages: its recorded name, or its model ID (hex)."""
+    return entry.model_name or f"model {model_key(entry).hex()}"
+
+
 def entry_decoding(entry) -> tuple:
     """(correction values or None, mean_cos) of a latent entry, as ``brdfz decode`` applies them."""
     try:
