@@ -269,3 +269,18 @@ def test_encode_metadata_and_latent_dtype_options(analytic, tmp_path):
     assert set(ec.metadata) <= {"errors"} and ec.model_name == ""
     assert ef.metadata["source_file"] == "lambert-terracotta.binary" and ef.model_name
     assert os.path.getsize(compact) <= 96 < os.path.getsize(full)
+
+
+def _spec_dump(after: str) -> bytes:
+    """The bytes of the first hex dump in spec/FORMAT.md after the line containing ``after``."""
+    with open(os.path.join(os.path.dirname(VEC), "FORMAT.md"), encoding="utf-8") as f:
+        text = f.read()
+    block = text[text.index(after):].split("```", 2)[1]
+    return bytes.fromhex("".join(line.split(":", 1)[1].split("  ")[0] for line in block.strip().splitlines()))
+
+
+@pytest.mark.parametrize("heading,vector", [("## 17. Worked example", "v2-latent.brdfz"),
+                                            ("### A.1 Worked example (1.0)", "latent-no-metadata.brdfz")])
+def test_spec_worked_examples_are_the_golden_files(heading, vector):
+    with open(os.path.join(VEC, "golden", vector), "rb") as f:
+        assert _spec_dump(heading) == f.read()
