@@ -25,11 +25,11 @@ def main():
     a = ap.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as d:
-        for target in a.targets:
+        for ti, target in enumerate(a.targets):
             path, entry = target.rsplit(":", 1)
             times = []
             for r in range(a.repeats):
-                out = os.path.join(d, f"{entry}-{r}.png")
+                out = os.path.join(d, f"{ti}-{entry}-{r}.png")
                 cmd = [sys.executable, "-m", "brdfz.cli.main", "render", path, "--entry", entry, "-o", out,
                        "--resolution", str(a.resolution), "--spp", str(a.spp), "--variant", a.variant]
                 t0 = time.perf_counter()

@@ -1,13 +1,16 @@
 """Data-driven (tabulated) against cosine-weighted BSDF sampling in Mitsuba: RMSE at equal spp and time.
 
-For each entry: a reference image at ``--ref-spp`` (tabulated sampling, its own seed), then each
-strategy at ``--spp`` (seed 1) and its RMSE against the reference over the sphere's pixels (linear
-RGB). Two integrator settings: ``bsdf`` (BSDF samples only: what the sampler alone achieves) and
-``mis`` (one emitter sample and one BSDF sample, combined by multiple importance sampling: what a
-renderer does). Equal time: cosine sampling rendered with spp x (tabulated time / cosine time),
-times measured on warm kernels (median of 3 renders).
+For each entry and environment: a reference image at ``--ref-spp`` (tabulated sampling, its own
+seed), then each strategy at ``--spp`` with ``--seeds`` different seeds, and the RMSE against the
+reference over the sphere's pixels (linear RGB), from the MSE averaged over the seeds (Monte Carlo
+noise under a light probe is heavy-tailed: one render's RMSE is an unreliable estimate of it).
+Two integrator settings: ``bsdf`` (BSDF samples only: what the sampler alone achieves) and ``mis``
+(one emitter sample and one BSDF sample, combined by multiple importance sampling: what a renderer
+does). Environment ``white`` is a constant one (a furnace: all the variance is the BSDF
+sampler's). Equal time: cosine sampling rendered with spp x (tabulated time / cosine time), times
+measured on warm kernels (median over the seeds).
 
-    python benchmarks/mitsuba_sampling.py LIB.brdfz ... --envmap ../shared/data/envmaps/grace.exr \
+    python benchmarks/mitsuba_sampling.py LIB.brdfz ... --envmap white --envmap ../shared/data/envmaps/grace.exr \
         --out benchmarks/results/NAME.json
 """
 
@@ -39,23 +42,31 @@ def render(bsdf, env, res, spp, seed, integrator):
     return render_scene(scene(bsdf, env, res, spp, seed, integrator), seed=seed).astype(np.float64)
 
 
-def timed(bsdf, env, res, spp, seed, integrator, repeats=3):
-    times, img = [], None
-    for _ in range(repeats):
+def renders(bsdf, env, res, spp, seeds, integrator):
+    """Images and the median wall time over ``seeds`` renders (the first warms the kernel up)."""
+    render(bsdf, env, res, spp, 12345, integrator)
+    imgs, times = [], []
+    for s in seeds:
         t0 = time.perf_counter()
-        img = render(bsdf, env, res, spp, seed, integrator)
+        imgs.append(render(bsdf, env, res, spp, s, integrator))
         times.append(time.perf_counter() - t0)
-    return img, float(np.median(times))
+    return imgs, float(np.median(times))
 
 
-def rmse(a, b, mask):
-    return float(np.sqrt(np.mean((a[mask] - b[mask]) ** 2)))
+def rmse(imgs, ref, mask):
+    return float(np.sqrt(np.mean([np.mean((i[mask] - ref[mask]) ** 2) for i in imgs])))
+
+
+class _White:
+    name = "white"
+    pixels = np.ones((32, 64, 3), np.float32)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("archives", nargs="+", help="archives (every BRDF entry is measured)")
-    ap.add_argument("--envmap", default="default")
+    ap.add_argument("--envmap", action="append", default=None, help="EXR, 'default' or 'white' (repeatable)")
+    ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--resolution", type=int, default=64)
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--ref-spp", type=int, default=4096)
@@ -69,7 +80,8 @@ def main():
     from brdfz.render.material import brdf_entries
 
     variant = bm.set_variant(a.variant, log=lambda m: print(m, file=sys.stderr))
-    env = load_envmap(a.envmap)
+    envs = [_White() if e == "white" else load_envmap(e) for e in (a.envmap or ["white"])]
+    seeds = list(range(1, a.seeds + 1))
     mask = sphere_mask(a.resolution)
     rows = []
     for path in a.archives:
@@ -77,27 +89,29 @@ def main():
             base = {"type": "brdfz", "filename": path, "entry": e.name}
             tab, cos = dict(base, sampling="tabulated"), dict(base, sampling="cosine")
             row = {"file": os.path.basename(path), "entry": e.name, "kind": e.kind}
-            for integ in ("bsdf", "mis"):
-                ref = render(tab, env, a.resolution, a.ref_spp, 1000, integ)
-                img_t, t_t = timed(tab, env, a.resolution, a.spp, 1, integ)
-                img_c, t_c = timed(cos, env, a.resolution, a.spp, 1, integ)
-                spp_eq = max(1, int(round(a.spp * t_t / t_c)))
-                img_ce = render(cos, env, a.resolution, spp_eq, 1, integ)
-                # The reference's own noise at ref_spp, estimated from a second reference.
-                ref2 = render(tab, env, a.resolution, a.ref_spp, 2000, integ)
-                r = {"rmse_tabulated": rmse(img_t, ref, mask), "rmse_cosine": rmse(img_c, ref, mask),
-                     "rmse_cosine_equal_time": rmse(img_ce, ref, mask), "cosine_spp_equal_time": spp_eq,
-                     "seconds_tabulated": round(t_t, 4), "seconds_cosine": round(t_c, 4),
-                     "reference_noise_rmse": rmse(ref2, ref, mask) / np.sqrt(2)}
-                r["ratio_equal_spp"] = r["rmse_cosine"] / r["rmse_tabulated"]
-                r["ratio_equal_time"] = r["rmse_cosine_equal_time"] / r["rmse_tabulated"]
-                row[integ] = r
-                print(f"{e.name} ({e.kind}) {integ}: tabulated {r['rmse_tabulated']:.4g}, cosine "
-                      f"{r['rmse_cosine']:.4g} (x{r['ratio_equal_spp']:.2f}); equal time ({spp_eq} spp) "
-                      f"{r['rmse_cosine_equal_time']:.4g} (x{r['ratio_equal_time']:.2f}); ref noise "
-                      f"{r['reference_noise_rmse']:.3g}", file=sys.stderr)
+            for env in envs:
+                for integ in ("bsdf", "mis"):
+                    ref = render(tab, env, a.resolution, a.ref_spp, 1000, integ)
+                    ref2 = render(tab, env, a.resolution, a.ref_spp, 2000, integ)
+                    imgs_t, t_t = renders(tab, env, a.resolution, a.spp, seeds, integ)
+                    imgs_c, t_c = renders(cos, env, a.resolution, a.spp, seeds, integ)
+                    spp_eq = max(1, int(round(a.spp * t_t / t_c)))
+                    imgs_ce, _ = renders(cos, env, a.resolution, spp_eq, seeds, integ)
+                    r = {"rmse_tabulated": rmse(imgs_t, ref, mask), "rmse_cosine": rmse(imgs_c, ref, mask),
+                         "rmse_cosine_equal_time": rmse(imgs_ce, ref, mask), "cosine_spp_equal_time": spp_eq,
+                         "seconds_tabulated": round(t_t, 4), "seconds_cosine": round(t_c, 4),
+                         # the reference's own noise at ref_spp, from a second reference
+                         "reference_noise_rmse": rmse([ref2], ref, mask) / np.sqrt(2)}
+                    r["ratio_equal_spp"] = r["rmse_cosine"] / r["rmse_tabulated"]
+                    r["ratio_equal_time"] = r["rmse_cosine_equal_time"] / r["rmse_tabulated"]
+                    row[f"{env.name}/{integ}"] = r
+                    print(f"{e.name} ({e.kind}) {env.name}/{integ}: tabulated {r['rmse_tabulated']:.4g}, cosine "
+                          f"{r['rmse_cosine']:.4g} (x{r['ratio_equal_spp']:.2f}); equal time ({spp_eq} spp) "
+                          f"{r['rmse_cosine_equal_time']:.4g} (x{r['ratio_equal_time']:.2f}); ref noise "
+                          f"{r['reference_noise_rmse']:.3g}", file=sys.stderr)
             rows.append(row)
-    report = {"command": " ".join(["python"] + sys.argv), "variant": variant, "envmap": env.name,
+    report = {"command": " ".join(["python"] + sys.argv), "variant": variant, "envmaps": [e.name for e in envs],
+              "seeds": seeds,
               "resolution": a.resolution, "spp": a.spp, "ref_spp": a.ref_spp,
               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": os.getloadavg(),
               "rows": rows}

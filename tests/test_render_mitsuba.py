@@ -21,6 +21,12 @@ from conftest import REPO, cached_analytic_table  # noqa: E402
 import brdfz.mitsuba as bm  # noqa: E402
 
 
+@pytest.fixture(autouse=True)
+def _render_cache(tmp_path_factory, monkeypatch):
+    """Decoded tables of latent entries go to a folder of this test session, not the checkout's cache."""
+    monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path_factory.getbasetemp() / "cache"))
+
+
 def _llvm():
     problem = bm.llvm_problem()
     if problem:
@@ -209,3 +215,25 @@ def test_render_cli_errors_are_one_line(library, tmp_path):
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0] and "Traceback" not in p.stderr
     assert out.read_bytes() == b"keep" and not (tmp_path / "y.png").exists()
+
+
+def test_latent_tables_are_cached_by_content(library, tmp_path, monkeypatch):
+    from brdfz.archive import LatentEntry, read_archive
+    from brdfz.render import cache
+    from brdfz.render.material import brdf_from_entry
+
+    monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "c"))
+    arc = read_archive(library)
+    e = arc["lambert-terracotta"]
+    first = brdf_from_entry(e, arc)
+    files = os.listdir(tmp_path / "c" / "render")
+    assert files == [cache.entry_key(e) + ".npy"]
+    again = brdf_from_entry(e, arc)
+    np.testing.assert_array_equal(again.padded, first.padded)
+    other = LatentEntry("lambert-terracotta", np.asarray(e.z) + np.float32(0.25), e.model_hash, e.model_name)
+    assert cache.entry_key(other) != cache.entry_key(e)
+    renamed = LatentEntry("another-name", e.z, e.model_hash, e.model_name)
+    assert cache.entry_key(renamed) == cache.entry_key(e)
+    monkeypatch.setenv("BRDFZ_RENDER_CACHE", "0")
+    (tmp_path / "c" / "render" / files[0]).write_bytes(b"not a table")
+    assert np.array_equal(brdf_from_entry(e, arc).padded, first.padded)  # decoded again, not read

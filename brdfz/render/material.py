@@ -11,7 +11,8 @@ no torch, no renderer. How each kind evaluates:
 * **mainnet** entries: the entry's own network, directly (spec/FORMAT.md section 10; float32),
   a few thousand multiply-adds per pair.
 * **latent** entries: through their decoded MERL table (``codec.decode_entry``, a few seconds
-  once), interpolated trilinearly (``brdfz.render.table``). The shared decoder costs ~1 MFLOP per
+  once, then kept in the cache of ``brdfz.render.cache``), interpolated trilinearly
+  (``brdfz.render.table``). The shared decoder costs ~1 MFLOP per
   pair with the paper's 400x6 network, far too much per shading sample; ``latent="direct"``
   evaluates the decoder itself (for measurements: ``benchmarks/mitsuba_latent_table_error.py``
   measures the difference).
@@ -85,19 +86,26 @@ class MainnetBrdf(Brdf):
 class TableBrdf(Brdf):
     kind = "table"
 
-    def __init__(self, table: MerlTable, source: str = "merl", interpolation: str = "linear"):
+    def __init__(self, table: MerlTable | None, source: str = "merl", interpolation: str = "linear", *,
+                 name: str | None = None, padded: np.ndarray | None = None):
         if interpolation not in INTERPOLATIONS:
             raise BrdfzError(f"unknown interpolation {interpolation!r} (one of {', '.join(INTERPOLATIONS)})")
-        super().__init__(table.name, source)
+        super().__init__(name if name is not None else table.name, source)
         self.interpolation = interpolation
-        self.padded = padded_table(table)
+        self.padded = padded if padded is not None else padded_table(table)
 
     def eval_angles(self, theta_h, theta_d, phi_d):
         return lookup(self.padded, theta_h, theta_d, phi_d, nearest=self.interpolation == "nearest")
 
 
 class LatentDirectBrdf(Brdf):
-    """A latent entry through its decoder at every pair (slow: for measurements, not rendering)."""
+    """A latent entry through its decoder at every pair (slow: for measurements, not rendering).
+
+    Evaluates what decoding the entry gives, point by point: the model's own features and value
+    mapping, the entry's correction and mean-cosine convention where it has them
+    (``brdfz.edit.space.LatentSpace.entry_brdf``, the library's point evaluation of latent entries),
+    or, with a runtime that predates those, the spec's features and mapping (section 10).
+    """
 
     kind = "latent-direct"
 
@@ -105,10 +113,17 @@ class LatentDirectBrdf(Brdf):
         super().__init__(entry.name, "latent")
         self.z = np.asarray(entry.z, np.float32)
         self.runtime = runtime
+        self._fn = None
+        try:
+            from ..edit.space import space_of_runtime
+        except ImportError:
+            space_of_runtime = None
+        if space_of_runtime is not None:
+            self._fn = space_of_runtime(runtime).entry_brdf(entry)
 
     def eval_angles(self, theta_h, theta_d, phi_d):
-        if hasattr(self.runtime, "decode_fr"):
-            return np.asarray(self.runtime.decode_fr(self.z, theta_h, theta_d, phi_d), np.float64)
+        if self._fn is not None:
+            return np.asarray(self._fn(theta_h, theta_d, phi_d), np.float64)
         from ..archive import mainnet_features, unmap_output
 
         x = mainnet_features(theta_h, theta_d, phi_d)
@@ -136,8 +151,14 @@ def brdf_from_entry(entry, archive=None, latent: str = "table", interpolation: s
     if isinstance(entry, LatentEntry):
         if latent == "direct":
             return LatentDirectBrdf(entry, runtime or runtime_for(entry, archive))
-        table = decode_entry(entry, archive, runtime=runtime, progress=progress)
-        return TableBrdf(table, "latent", interpolation)
+        from . import cache
+
+        key = cache.entry_key(entry)
+        padded = cache.load(key)
+        if padded is None:
+            padded = padded_table(decode_entry(entry, archive, runtime=runtime, progress=progress))
+            cache.store(key, padded)
+        return TableBrdf(None, "latent", interpolation, name=entry.name, padded=padded)
     raise BrdfzError(f"entry {getattr(entry, 'name', '?')!r} is not a BRDF entry (latent or mainnet)")
 
 
