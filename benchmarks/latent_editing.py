@@ -56,8 +56,8 @@ def brdfz(*args, env=None):
     return r.stdout, time.perf_counter() - t0
 
 
-def inputs_library(force: bool) -> str:
-    path = os.path.join(CACHE, "inputs.brdfz")
+def inputs_library(force: bool, refine: bool = True) -> str:
+    path = os.path.join(CACHE, "inputs.brdfz" if refine else "inputs-norefine.brdfz")
     if os.path.exists(path) and not force:
         return path
     os.makedirs(CACHE, exist_ok=True)
@@ -68,7 +68,7 @@ def inputs_library(force: bool) -> str:
         if not os.path.exists(f):
             raise SystemExit(f"{f} missing (brdfz corpus materialize --nbrdf; ../shared/data/rgl)")
         files.append(f)
-    brdfz("encode", *files, "-o", path, "-f", "-q")
+    brdfz("encode", *files, "-o", path, "-f", "-q", *([] if refine else ["--no-refine"]))
     return path
 
 
@@ -127,6 +127,31 @@ def all_pairs(arc, space):
     either = sum(r["properties"]["albedo"]["passes"] or r["properties"]["lobe_width"]["passes"] for r in rows)
     mono = {p: sum(r["properties"][p]["monotone"] for r in rows) for p in ("albedo", "lobe_width")}
     return {"pairs": n, "passes": count, "passes_albedo_or_lobe_width": either, "monotone": mono, "rows": rows}
+
+
+def released_pairs(space, n: int = 30, seed: int = 0):
+    """The criterion on ``n`` random pairs of the released latents of the 100 MERL materials."""
+    from brdfz.corpus.reference import ReferenceModel, is_epfl
+    from brdfz.edit.measure import albedo, lobe_width
+
+    ref = ReferenceModel()
+    names = [m for m in ref.names if not is_epfl(m)]
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(n):
+        a, b = rng.choice(len(names), 2, replace=False)
+        za, zb = ref.latent(names[a]).astype(np.float64), ref.latent(names[b]).astype(np.float64)
+        curves = {"albedo": [], "lobe_width": []}
+        for t in np.linspace(0, 1, STEPS):
+            f = space.brdf(((1 - t) * za + t * zb).astype(np.float32))
+            curves["albedo"].append(albedo(f))
+            curves["lobe_width"].append(lobe_width(f))
+        rows.append({"a": names[a], "b": names[b], "properties": {p: pair_passes(v) for p, v in curves.items()}})
+    count = {p: sum(r["properties"][p]["passes"] for r in rows) for p in ("albedo", "lobe_width")}
+    mono = {p: sum(r["properties"][p]["monotone"] for r in rows) for p in ("albedo", "lobe_width")}
+    either = sum(r["properties"]["albedo"]["passes"] or r["properties"]["lobe_width"]["passes"] for r in rows)
+    return {"pairs": n, "seed": seed, "passes": count, "passes_albedo_or_lobe_width": either, "monotone": mono,
+            "rows": rows}
 
 
 def trait_table(arc, space):
@@ -207,48 +232,60 @@ def explore_timing(lib: str, site: str):
             "loadavg_after": [round(x, 2) for x in os.getloadavg()], "command": f"brdfz explore {lib} -o {site} -f"}
 
 
+def _pairs_line(label, a) -> str:
+    return (f"{label}: {a['pairs']} pairs, same criterion: albedo passes {a['passes']['albedo']}, lobe width "
+            f"{a['passes']['lobe_width']}, either {a['passes_albedo_or_lobe_width']}; monotone: albedo "
+            f"{a['monotone']['albedo']}, lobe width {a['monotone']['lobe_width']}"
+            + (f"; log10 lobe width passes {a['passes']['log_lobe_width']} (a diagnostic: widths span three "
+               f"decades)" if "log_lobe_width" in a["passes"] else "") + ".")
+
+
 def markdown(res) -> str:
-    L = [f"# Latent editing ({res['name']})", "", f"Model: {res['model']}. Command: `{res['command']}`.", ""]
-    L += ["## Blends: 11 steps between two materials", "",
-          "| pair | albedo monotone | albedo max/mean step | lobe width monotone | lobe max/mean step | passes |",
-          "|---|---|---:|---|---:|---|"]
-    for r in res["smoothness"]:
-        a, w = r["properties"]["albedo"], r["properties"]["lobe_width"]
-        L.append(f"| {r['a']} -> {r['b']} | {a['monotone']} | {a['max_step_over_mean']} | {w['monotone']} | "
-                 f"{w['max_step_over_mean']} | {r['passes']} |")
-    for r in res["smoothness"]:
-        L += ["", f"{r['a']} -> {r['b']} (`{r['strip']}`):", "",
-              "| t | " + " | ".join(f"{c['t']:.1f}" for c in r["curve"]) + " |",
-              "|---|" + "---:|" * len(r["curve"]),
-              "| albedo | " + " | ".join(f"{c['albedo']:.4f}" for c in r["curve"]) + " |",
-              "| lobe width (deg) | " + " | ".join(f"{c['lobe_width']:.2f}" for c in r["curve"]) + " |"]
+    L = [f"# Latent editing ({res['name']})", "", f"Model: {res['model']}. Command: `{res['command']}`. Inputs: "
+         f"{', '.join(res['inputs']['entries'])} (`brdfz encode`{'' if res['inputs']['refine'] else ' --no-refine'}).", ""]
+    if "smoothness" in res:
+        L += ["## Blends: 11 steps between two materials", "",
+              "| pair | albedo monotone | albedo max/mean step | lobe width monotone | lobe max/mean step | passes |",
+              "|---|---|---:|---|---:|---|"]
+        for r in res["smoothness"]:
+            a, w = r["properties"]["albedo"], r["properties"]["lobe_width"]
+            L.append(f"| {r['a']} -> {r['b']} | {a['monotone']} | {a['max_step_over_mean']} | {w['monotone']} | "
+                     f"{w['max_step_over_mean']} | {r['passes']} |")
+        for r in res["smoothness"]:
+            L += ["", f"{r['a']} -> {r['b']} (`{r['strip']}`):", "",
+                  "| t | " + " | ".join(f"{c['t']:.1f}" for c in r["curve"]) + " |",
+                  "|---|" + "---:|" * len(r["curve"]),
+                  "| albedo | " + " | ".join(f"{c['albedo']:.4f}" for c in r["curve"]) + " |",
+                  "| lobe width (deg) | " + " | ".join(f"{c['lobe_width']:.2f}" for c in r["curve"]) + " |"]
     if "all_pairs" in res:
-        a = res["all_pairs"]
-        L += ["", f"All {a['pairs']} pairs of the encoded inputs, same criterion: albedo passes {a['passes']['albedo']}, "
-              f"lobe width {a['passes']['lobe_width']}, either {a['passes_albedo_or_lobe_width']}; monotone: albedo "
-              f"{a['monotone']['albedo']}, lobe width {a['monotone']['lobe_width']}; log10 lobe width passes "
-              f"{a['passes']['log_lobe_width']} (a diagnostic: widths span three decades)."]
-    t = res["traits"]
-    L += ["", f"## Trait edits (+{AMOUNT} along each unit direction): {t['agree']}/{t['total']} agree "
-          f"({100 * t['agree'] / t['total']:.0f}%)", "",
-          "| material | " + " | ".join(f"{tr} ({p} {'up' if s > 0 else 'down'})" for tr, p, s in TRAITS) + " |",
-          "|---|" + "---|" * len(TRAITS)]
-    for m in TRAIT_MATERIALS:
-        cells = []
-        for tr, _, _ in TRAITS:
-            row = next(x for x in t["rows"] if x["material"] == m and x["trait"] == tr)
-            cells.append(f"{row['before']:.3g} -> {row['after']:.3g} {'ok' if row['agrees'] else 'WRONG'}")
-        L.append(f"| {m} | " + " | ".join(cells) + " |")
-    n = res["neighbours"]
-    L += ["", "## Neighbours (100 released latents)", "",
-          f"Mean rendering PSNR to the {n['k']} nearest by latent distance: {n['mean_psnr_nearest']} dB; to "
-          f"{n['k']} random others: {n['mean_psnr_random']} dB; nearest ahead for {n['entries_where_nearest_win']} "
-          f"of {n['entries']} entries."]
-    e = res["explore"]
-    L += ["", "## brdfz explore on the 100-entry library", "",
-          f"{e['entries']} entries, {e['blends']} blends: {e['wall_s']} s wall ({e['reported_s']} s reported by the "
-          f"command; {e['cpu_s']} CPU s), site {e['site_bytes'] / 1e6:.2f} MB; load average before {e['loadavg_before']}, after "
-          f"{e['loadavg_after']} (2 cores, shared)."]
+        L += ["", _pairs_line("All pairs of the encoded inputs", res["all_pairs"])]
+    if "released_pairs" in res:
+        L += ["", _pairs_line(f"Random pairs of the released latents (seed {res['released_pairs']['seed']})",
+                              res["released_pairs"])]
+    if "traits" in res:
+        t = res["traits"]
+        L += ["", f"## Trait edits (+{AMOUNT} along each unit direction): {t['agree']}/{t['total']} agree "
+              f"({100 * t['agree'] / t['total']:.0f}%)", "",
+              "| material | " + " | ".join(f"{tr} ({p} {'up' if s > 0 else 'down'})" for tr, p, s in TRAITS) + " |",
+              "|---|" + "---|" * len(TRAITS)]
+        for m in TRAIT_MATERIALS:
+            cells = []
+            for tr, _, _ in TRAITS:
+                row = next(x for x in t["rows"] if x["material"] == m and x["trait"] == tr)
+                cells.append(f"{row['before']:.3g} -> {row['after']:.3g} {'ok' if row['agrees'] else 'WRONG'}")
+            L.append(f"| {m} | " + " | ".join(cells) + " |")
+    if "neighbours" in res:
+        n = res["neighbours"]
+        L += ["", "## Neighbours (100 released latents)", "",
+              f"Mean rendering PSNR to the {n['k']} nearest by latent distance: {n['mean_psnr_nearest']} dB; to "
+              f"{n['k']} random others: {n['mean_psnr_random']} dB; nearest ahead for "
+              f"{n['entries_where_nearest_win']} of {n['entries']} entries."]
+    if "explore" in res:
+        e = res["explore"]
+        L += ["", "## brdfz explore on the 100-entry library", "",
+              f"{e['entries']} entries, {e['blends']} blends: {e['wall_s']} s wall ({e['reported_s']} s reported by "
+              f"the command; {e.get('cpu_s', '?')} CPU s), site {e['site_bytes'] / 1e6:.2f} MB; load average before "
+              f"{e['loadavg_before']}, after {e['loadavg_after']} (2 cores, shared)."]
     return "\n".join(L) + "\n"
 
 
@@ -257,6 +294,10 @@ def main():
     ap.add_argument("--name", default="2026-12-16-latent-editing")
     ap.add_argument("--screenshot", default=os.path.join(REPO, "docs", "explorer.png"))
     ap.add_argument("--reencode", action="store_true", help="Encode the inputs again.")
+    ap.add_argument("--no-refine", action="store_true",
+                    help="Encode the inputs without latent refinement (the encoder's posterior mean).")
+    ap.add_argument("--parts", default="blends,pairs,released,traits,neighbours,explore",
+                    help="Comma-separated parts to run; results merge into an existing NAME.json.")
     ap.add_argument("--explore-only", action="store_true",
                     help="Only time brdfz explore on the 100-entry library (results NAME-explore.json).")
     ap.add_argument("-f", "--force", action="store_true")
@@ -280,38 +321,53 @@ def main():
     from brdfz.edit.space import space_of_runtime
     from brdfz.runtime.model import NPRuntime
 
+    parts = set(args.parts.split(","))
     out_json = os.path.join(RESULTS, args.name + ".json")
-    if os.path.exists(out_json) and not args.force:
-        raise SystemExit(f"{out_json} exists (-f to overwrite)")
+    res = {}
+    if os.path.exists(out_json):
+        if not args.force:
+            raise SystemExit(f"{out_json} exists (-f to update it)")
+        with open(out_json) as f:
+            res = json.load(f)
     strips = os.path.join(RESULTS, args.name)
     os.makedirs(strips, exist_ok=True)
     runtime = NPRuntime()
     space = space_of_runtime(runtime)
     t0 = time.perf_counter()
-    arc = read_archive(inputs_library(args.reencode))
+    arc = read_archive(inputs_library(args.reencode, not args.no_refine))
     t_enc = time.perf_counter() - t0
     scene = PointSphere()
     exposure = _exposure([scene.render(space.entry_brdf(e)) for e in arc.latents()], scene.mask)
-    res = {"name": args.name, "model": runtime.name, "command": "python benchmarks/latent_editing.py --name " + args.name,
-           "inputs": {"library": os.path.relpath(os.path.join(CACHE, "inputs.brdfz"), REPO),
-                      "entries": arc.names(), "seconds": round(t_enc, 1)}}
-    res["smoothness"] = smoothness(arc, space, scene, exposure, strips)
-    res["all_pairs"] = all_pairs(arc, space)
-    rows = trait_table(arc, space)
-    res["traits"] = {"amount": AMOUNT, "rows": rows, "agree": sum(r["agrees"] for r in rows), "total": len(rows)}
-    lib, check = library100(os.path.join(CACHE, "lib100.brdfz"), runtime)
-    res["library100"] = check
-    res["neighbours"] = neighbour_quality(read_archive(lib), space, scene)
-    site = os.path.join(CACHE, "site")
-    res["explore"] = explore_timing(lib, site)
-    from brdfz.edit.browser import unavailable, visit
+    cmd = "python benchmarks/latent_editing.py --name " + args.name + (" --no-refine" if args.no_refine else "")
+    res.update({"name": args.name, "model": runtime.name, "command": cmd,
+                "inputs": {"library": os.path.relpath(os.path.join(CACHE, os.path.basename(
+                    inputs_library(False, not args.no_refine))), REPO), "refine": not args.no_refine,
+                    "entries": arc.names(), "seconds": round(t_enc, 1)}})
+    if "blends" in parts:
+        res["smoothness"] = smoothness(arc, space, scene, exposure, strips)
+    if "pairs" in parts:
+        res["all_pairs"] = all_pairs(arc, space)
+    if "released" in parts:
+        res["released_pairs"] = released_pairs(space)
+    if "traits" in parts:
+        rows = trait_table(arc, space)
+        res["traits"] = {"amount": AMOUNT, "rows": rows, "agree": sum(r["agrees"] for r in rows), "total": len(rows)}
+    if "neighbours" in parts or "explore" in parts:
+        lib, check = library100(os.path.join(CACHE, "lib100.brdfz"), runtime)
+        res["library100"] = check
+    if "neighbours" in parts:
+        res["neighbours"] = neighbour_quality(read_archive(lib), space, scene)
+    if "explore" in parts:
+        site = os.path.join(CACHE, "site")
+        res["explore"] = explore_timing(lib, site)
+        from brdfz.edit.browser import unavailable, visit
 
-    why = unavailable()
-    if why is None:
-        seen = visit(site, "gold-metallic-paint", args.screenshot, blend_step=2)
-        res["screenshot"] = {"path": os.path.relpath(args.screenshot, REPO), "neighbours": seen["neighbours"]}
-    else:
-        res["screenshot"] = {"skipped": why}
+        why = unavailable()
+        if why is None:
+            seen = visit(site, "gold-metallic-paint", args.screenshot, blend_step=2)
+            res["screenshot"] = {"path": os.path.relpath(args.screenshot, REPO), "neighbours": seen["neighbours"]}
+        else:
+            res["screenshot"] = {"skipped": why}
     with open(out_json, "w") as f:
         json.dump(res, f, indent=1)
     with open(os.path.join(RESULTS, args.name + ".md"), "w") as f:
