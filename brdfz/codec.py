@@ -11,7 +11,7 @@ import numpy as np
 from .brdf import MerlTable, Observations
 from .errors import BrdfzError, ModelError
 from .runtime.model import NPRuntime, observation_arrays
-from .runtime.refine import WEIGHTINGS, RefineSettings, refine_latent
+from .runtime.refine import OBJECTIVES, RefineSettings
 
 
 @dataclass
@@ -20,28 +20,31 @@ class EncodeSettings:
     refine: bool = True
     refine_iterations: int = RefineSettings.iterations
     refine_points: int = RefineSettings.points
-    # None: "render" in latent mode (what the stored latent is judged by), "uniform" in mainnet
-    # mode, where z only starts a fine-tuning on the plain mapped-domain error. A render-weighted
-    # start cost the mainnet 0.5 / 0.4 / 0.6 dB (default / Grace / Uffizi) on the 19 RGL files
-    # (44.45 / 47.10 / 44.94 vs 44.94 / 47.48 / 45.51; commit 71a1a9c, where mainnet mode used it,
-    # `python benchmarks/run_reference_bench.py --only <the 19 RGL names> --methods brdfz-mainnet`).
-    refine_weighting: str | None = None
+    # None: "render" in latent mode (the stored latent is judged by renders), "mapped" in mainnet
+    # mode, where z only starts a fine-tuning on the plain mapped-domain error.
+    refine_objective: str | None = None
+    # latent+: also fit a 6-value per-channel correction (spec correction kind 1), kept only if
+    # it renders better under the CHECK environments.
+    correction: bool = False
     fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
     seed: int = 0
     mainnet_dtype: str = "float16"
     finetune_steps: int = 1000
 
     @property
-    def weighting(self) -> str:
-        if self.refine_weighting is not None:
-            return self.refine_weighting
-        return "uniform" if self.mode == "mainnet" else RefineSettings.weighting
+    def objective(self) -> str:
+        if self.refine_objective is not None:
+            return self.refine_objective
+        return "mapped" if self.mode == "mainnet" else "render"
 
     def to_dict(self) -> dict:
         d = {"mode": self.mode, "refine": self.refine, "seed": self.seed}
         if self.refine:
-            d.update(refine_iterations=self.refine_iterations, refine_points=self.refine_points,
-                     refine_weighting=self.weighting)
+            d.update(refine_iterations=self.refine_iterations, refine_objective=self.objective)
+            if self.objective == "mapped":
+                d["refine_points"] = self.refine_points
+        if self.correction:
+            d["correction"] = True
         if self.fraction < 1:
             d["fraction"] = self.fraction
         if self.mode == "mainnet":
@@ -54,6 +57,52 @@ class EncodeResult:
     entry: object
     seconds: dict = field(default_factory=dict)
     n_observations: int = 0
+    # latent mode: mean PSNR under the CHECK environments of each candidate, and the one stored.
+    candidates: dict = field(default_factory=dict)
+    choice: str = "encoder"
+
+
+@dataclass
+class LatentChoice:
+    z: np.ndarray
+    correction: np.ndarray | None
+    name: str
+    scores: dict  # candidate name -> mean PSNR under the CHECK environments
+    candidates: dict  # candidate name -> (z, correction or None)
+
+
+def choose_latent(runtime: NPRuntime, obs: Observations, mu, logvar, settings: EncodeSettings,
+                  mean_cos_input: bool, seconds: dict) -> LatentChoice:
+    """Refine z (and fit a latent+ correction) on FIT renders; keep what renders best under CHECK.
+
+    The encoder's own latent is always a candidate, so the stored entry never renders worse than
+    it under the CHECK environments (brdfz.runtime.guard).
+    """
+    from .runtime.guard import CHECK, FIT, GenericRenders
+    from .runtime.refine import PointDecoder, fit_correction, refine_render
+
+    rs = RefineSettings(iterations=settings.refine_iterations, points=settings.refine_points, seed=settings.seed)
+    t = time.perf_counter()
+    fit, check = GenericRenders(obs, FIT), GenericRenders(obs, CHECK)
+    fit_dec = PointDecoder(runtime, *fit.angles, mean_cos_input=mean_cos_input)
+    check_dec = PointDecoder(runtime, *check.angles, mean_cos_input=mean_cos_input)
+    latents = {"encoder": np.asarray(mu, np.float32)}
+    if settings.refine:
+        latents["refined"], _ = refine_render(fit, fit_dec, mu, logvar, rs)
+    seconds["refine"] = time.perf_counter() - t
+    t = time.perf_counter()
+    candidates = {}
+    for name, z in latents.items():
+        y_check = check_dec.mapped(z)
+        candidates[name] = (z, None, check.score(check_dec.fr(y_check)))
+        if settings.correction:
+            v, _ = fit_correction(fit, fit_dec, fit_dec.mapped(z), rs)
+            candidates[name + "+correction"] = (z, v, check.score(check_dec.fr(y_check, v)))
+    seconds["check"] = time.perf_counter() - t
+    best = max(candidates, key=lambda k: candidates[k][2])  # ties: the first, the encoder's own
+    z, v, _ = candidates[best]
+    return LatentChoice(z, v, best, {k: round(c[2], 2) for k, c in candidates.items()},
+                        {k: (c[0], c[1]) for k, c in candidates.items()})
 
 
 def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeSettings,
@@ -62,45 +111,60 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
 
     if not 0 < settings.fraction <= 1:
         raise BrdfzError(f"fraction must be in (0, 1], got {settings.fraction}")
-    if settings.weighting not in WEIGHTINGS:
-        raise BrdfzError(f"unknown refinement weighting {settings.weighting!r} (one of {', '.join(WEIGHTINGS)})")
+    if settings.objective not in OBJECTIVES:
+        raise BrdfzError(f"unknown refinement objective {settings.objective!r} (one of {', '.join(OBJECTIVES)})")
+    if settings.mode not in ("latent", "mainnet"):
+        raise BrdfzError(f"unknown mode {settings.mode!r} (latent or mainnet)")
     if settings.fraction < 1:
         obs = obs.random_fraction(settings.fraction, seed=settings.seed)
-    x, y = observation_arrays(obs)
-    if x.shape[0] == 0:
+    ok = np.all(np.isfinite(obs.rgb), axis=1)
+    if not ok.all():
+        obs = obs.subset(ok) if obs.interpolant is None else obs
+    if len(obs) == 0:
         raise BrdfzError("no valid observations to encode", source_file or None)
+    mean_cos_input = runtime.uses_mean_cos(obs)
     t0 = time.perf_counter()
-    mu, logvar = runtime.encode_points(x, y)
+    mu, logvar = runtime.encode(obs, seed=settings.seed)
     seconds = {"encoder": time.perf_counter() - t0}
-    z = mu
-    meta_errors = {}
-    if settings.refine:
-        t1 = time.perf_counter()
-        z, hist = refine_latent(runtime.decode_mapped, x, y, mu, logvar,
-                                RefineSettings(settings.refine_iterations, settings.refine_points,
-                                               seed=settings.seed, weighting=settings.weighting))
-        seconds["refine"] = time.perf_counter() - t1
-        if hist[0] > 0:
-            meta_errors["refine_energy_ratio"] = float(hist[-1] / hist[0])
     metadata = {
         "source_file": os.path.basename(source_file) if source_file else "",
         "source_format": obs.source_format or "observations",
         "encoder": settings.to_dict(),
-        "errors": meta_errors,
-        "extra": {"observations": int(x.shape[0])},
+        "errors": {},
+        "extra": {"observations": int(len(obs))},
     }
     entry_name = name or obs.name or "brdf"
+    result = EncodeResult(None, seconds, int(len(obs)))
     if settings.mode == "latent":
+        correction = None
+        z = mu
+        if settings.refine or settings.correction:
+            choice = choose_latent(runtime, obs, mu, logvar, settings, mean_cos_input, seconds)
+            z, correction = choice.z, choice.correction
+            result.candidates, result.choice = choice.scores, choice.name
+            metadata["errors"].update(check_psnr=choice.scores[choice.name],
+                                      encoder_check_psnr=choice.scores["encoder"])
         entry = LatentEntry(entry_name, np.asarray(z, np.float32), runtime.sha256, runtime.name,
-                            _rounded_errors(metadata))
-    elif settings.mode == "mainnet":
+                            _rounded_errors(metadata), correction=correction_block(correction, mean_cos_input))
+    else:
         from .runtime.mainnet import INTERPOLANT_POINTS, interpolant_points, mainnet_from_latent
+        from .runtime.refine import refine_mapped
 
+        x, y = observation_arrays(obs)
+        z = mu
+        if settings.refine:
+            t1 = time.perf_counter()
+            xm, ym = runtime.encoder_inputs(obs, settings.seed)
+            rs = RefineSettings(settings.refine_iterations, settings.refine_points, seed=settings.seed)
+            z, _ = refine_mapped(runtime, xm, ym, mu, logvar, rs)
+            seconds["refine"] = time.perf_counter() - t1
         t2 = time.perf_counter()
         dense = None
         if obs.interpolant is not None:  # e.g. an RGL file: its own interpolation covers grazing angles
             dense = interpolant_points(obs.interpolant, INTERPOLANT_POINTS, settings.seed)
-        layers, info = mainnet_from_latent(runtime, z, x, y, settings, dense=dense)
+        layers, info = mainnet_from_latent(
+            runtime, z, x, y, settings, dense=dense,
+            teacher=lambda xp: runtime.decode_at_mainnet_features(xp, z, mean_cos_input))
         seconds["mainnet"] = time.perf_counter() - t2
         metadata["errors"].update(info)
         # A mainnet entry is meant to be tiny: keep only what identifies how it was made.
@@ -109,10 +173,32 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         from .archive import MainnetEntry
 
         entry = MainnetEntry(entry_name, layers, settings.mainnet_dtype, _rounded_errors(metadata))
-    else:
-        raise BrdfzError(f"unknown mode {settings.mode!r} (latent or mainnet)")
     seconds["total"] = time.perf_counter() - t0
-    return EncodeResult(entry, seconds, int(x.shape[0]))
+    result.entry = entry
+    return result
+
+
+def correction_block(correction, mean_cos_input: bool):
+    """The entry's correction block (kind, values) for a latent+ correction and/or the mean-cos form."""
+    from .archive.entries import CORRECTION_GAIN_OFFSET, CORRECTION_MEAN_COS
+
+    kind = (CORRECTION_GAIN_OFFSET if correction is not None else 0) | (CORRECTION_MEAN_COS if mean_cos_input else 0)
+    if not kind:
+        return None
+    return kind, (np.asarray(correction, np.float32) if correction is not None else np.zeros(0, np.float32))
+
+
+def entry_decoding(entry) -> tuple:
+    """(gain/offset values or None, mean_cos_input) of a latent entry's correction block."""
+    from .archive.entries import CORRECTION_GAIN_OFFSET, CORRECTION_MEAN_COS, CORRECTION_SIZES
+
+    corr = getattr(entry, "correction", None)
+    if corr is None:
+        return None, False
+    kind, values = corr
+    if kind not in CORRECTION_SIZES:
+        raise BrdfzError(f"entry {entry.name!r}: unknown correction kind {kind}")
+    return (np.asarray(values, np.float32) if kind & CORRECTION_GAIN_OFFSET else None), bool(kind & CORRECTION_MEAN_COS)
 
 
 def _rounded_errors(metadata: dict) -> dict:
@@ -137,7 +223,9 @@ def decode_entry(entry, archive=None, runtime: NPRuntime | None = None, progress
             raise ModelError(
                 f"entry {entry.name!r} needs model {entry.model_name} ({bytes(entry.model_hash).hex()[:16]}), "
                 f"but {runtime.name} ({runtime.sha256.hex()[:16]}) is loaded")
-        return runtime.decode_table(entry.z, name=entry.name, progress=progress)
+        correction, mean_cos_input = entry_decoding(entry)
+        return runtime.decode_table(entry.z, name=entry.name, progress=progress, mean_cos_input=mean_cos_input,
+                                    correction=correction)
     raise BrdfzError(f"entry {getattr(entry, 'name', '?')!r} is not a decodable BRDF entry")
 
 

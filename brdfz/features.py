@@ -37,22 +37,3 @@ def unmap_values(y: np.ndarray) -> np.ndarray:
     for _ in range(4):
         v = np.expm1(v)
     return v
-
-
-RENDER_WEIGHT_FLOOR = 0.05
-
-
-def render_weight(x, floor: float = RENDER_WEIGHT_FLOOR) -> np.ndarray:
-    """Per-point loss weight ``floor + cos(theta_i) cos(theta_o)``, from the features alone.
-
-    A rendering sees f_r times cos theta_i, from viewers at cos theta_o > 0 mostly facing the
-    light: grazing entries hardly reach an image. The floor keeps them from being ignored.
-    With x = (sqrt(th/(pi/2)), td/(pi/2), sin 2pd, cos 2pd): cos_i cos_o = cos^2 th cos^2 td
-    - sin^2 th sin^2 td cos^2 pd, and cos^2 pd = (1 + cos 2pd) / 2.
-    """
-    x = np.asarray(x, np.float64)
-    th = x[:, 0] ** 2 * (np.pi / 2)
-    td = x[:, 1] * (np.pi / 2)
-    cos2pd = 0.5 * (1.0 + x[:, 3])
-    cc = (np.cos(th) * np.cos(td)) ** 2 - (np.sin(th) * np.sin(td)) ** 2 * cos2pd
-    return (floor + np.clip(cc, 0.0, 1.0)).astype(np.float32)

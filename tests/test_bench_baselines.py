@@ -123,30 +123,25 @@ def test_registry_expands_skips_and_registers():
         METHODS.pop("identity-test")
 
 
-def test_paper_np_decoder_matches_the_reference_model():
-    from brdfz.corpus.reference import find_reference
+def test_paper_np_decodes_like_the_released_weights():
+    """paper-np runs the shipped conversion; its f_r equals a numpy evaluation of the npz."""
+    from brdfz.corpus.reference import ReferenceModel, find_reference
 
     if find_reference() is None:
         pytest.skip("released NP model not found ($BRDFZ_REFERENCE or ../shared/data/npbrdf)")
-    ctx = BenchContext()
-    m = build_method("paper-np", ctx)
+    m = build_method("paper-np", BenchContext())
     assert 3.0e6 < m.shared_bytes < 3.4e6  # the decoder, ~3.1 MB
-    model = ctx.reference_model()
+    model = ReferenceModel()
     rng = np.random.default_rng(1)
     th, td, pd = rng.uniform(0, 1.4, 500), rng.uniform(0, 1.4, 500), rng.uniform(0, np.pi, 500)
-    from brdfz.geometry import cos_terms
-
-    ci, co = cos_terms(th, td, pd)
-    keep = (ci > 0.05) & (co > 0.05)
-    th, td, pd = th[keep], td[keep], pd[keep]
     for name in ("alum-bronze", "paper_white_rgb"):
         z = model.latent(name)
-        got = m.decode_points(z, th, td, pd, epfl=name.endswith("_rgb"))
+        got = m.runtime.decode_fr(z, th, td, pd, mean_cos_input=name.endswith("_rgb"))
         want = model.eval_fr(name, th, td, pd)
         assert np.allclose(got, want, rtol=1e-5, atol=1e-7)
 
 
-def test_paper_np_unavailable_with_missing_weights(tmp_path):
-    ctx = BenchContext(reference_path=str(tmp_path / "none.npz"))
-    with pytest.raises(MethodUnavailable):
-        build_method("paper-np", ctx)
+def test_paper_np_needs_no_shared_data_and_is_not_in_all():
+    ctx = BenchContext(reference_path="/nonexistent.npz")
+    assert build_method("paper-np", ctx).runtime.name == "npbrdf-zheng2021"
+    assert "paper-np" not in expand_method_names(["all"], ctx)

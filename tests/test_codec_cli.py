@@ -33,16 +33,17 @@ def brdfz(*args, input=None):
 
 
 def log_rmse(a, b, weighted: bool = False):
-    """RMSE of log(1 + f_r) above the horizon; ``weighted``: by render_weight (floor + cos_i cos_o)."""
+    """RMSE of log(1 + f_r) above the horizon; ``weighted``: by 0.05 + cos_i cos_o (what a render sees)."""
     from brdfz.brdf import merl_grid_angles
-    from brdfz.features import angle_features, render_weight
+    from brdfz.geometry import cos_terms
 
     m = merl_geometric_mask()
     se = np.mean((np.log1p(a.rgb[m]) - np.log1p(b.rgb[m])) ** 2, axis=1)
     w = np.ones_like(se)
     if weighted:
         th, td, pd = merl_grid_angles()
-        w = render_weight(angle_features(th[m], td[m], pd[m])).astype(np.float64)
+        ci, co = cos_terms(th[m], td[m], pd[m])
+        w = 0.05 + np.clip(ci * co, 0, 1)
     return float(np.sqrt(np.sum(w * se) / np.sum(w)))
 
 

@@ -1,23 +1,15 @@
-"""Latent refinement (brdfz.runtime.refine) with the shipped model through ONNX Runtime."""
-
-import json
+"""Latent refinement and latent+ corrections (brdfz.runtime.refine), judged by renders (brdfz.runtime.guard)."""
 
 import numpy as np
 import pytest
 
-from brdfz.features import RENDER_WEIGHT_FLOOR, angle_features, render_weight
-from brdfz.geometry import cos_terms
-from brdfz.runtime.model import NPRuntime, observation_arrays
-from brdfz.runtime.refine import RefineSettings, refine_latent
+from brdfz.codec import EncodeSettings, choose_latent, encode_observations
+from brdfz.errors import BrdfzError
+from brdfz.runtime.guard import CHECK, FIT, GenericRenders, reference_at_bins
+from brdfz.runtime.model import NPRuntime
+from brdfz.runtime.refine import PointDecoder, RefineSettings, fit_correction, lm, refine_mapped, refine_render
 
 from conftest import cached_analytic_table
-
-
-def test_render_weight_matches_cos_terms(rng):
-    th, td, pd = rng.random(500) * np.pi / 2, rng.random(500) * np.pi / 2, rng.random(500) * np.pi
-    ci, co = cos_terms(th, td, pd)
-    w = render_weight(angle_features(th, td, pd))
-    np.testing.assert_allclose(w, RENDER_WEIGHT_FLOOR + np.clip(ci * co, 0, 1), atol=1e-5)
 
 
 @pytest.fixture(scope="module")
@@ -27,96 +19,103 @@ def runtime():
 
 @pytest.fixture(scope="module")
 def problem(runtime):
-    """Observations of a glossy analytic material and the encoder's posterior for them."""
-    x, y = observation_arrays(cached_analytic_table("ggx-red-plastic").to_observations())
-    keep = np.random.default_rng(0).choice(x.shape[0], 50_000, replace=False)
-    x, y = x[keep], y[keep]
-    mu, logvar = runtime.encode_points(x, y)
-    return x, y, mu, logvar
+    """A glossy analytic material (far from the training data: the encoder alone is off)."""
+    obs = cached_analytic_table("ggx-red-plastic").to_observations()
+    mu, logvar = runtime.encode(obs)
+    fit = GenericRenders(obs, FIT)
+    return obs, mu, logvar, fit, PointDecoder(runtime, *fit.angles)
 
 
-def _errors(runtime, x, y, z):
-    """(uniform, render-weighted) mean squared mapped-domain error of latent z on all observations."""
-    se = np.sum((runtime.decode_mapped(x, z).astype(np.float64) - y) ** 2, axis=1)
-    w = render_weight(x).astype(np.float64)
-    return se.mean(), np.sum(w * se) / w.sum()
+def test_lm_solves_a_small_least_squares_problem():
+    a = np.array([[1.0, 2.0], [3.0, 1.0], [0.5, -1.0]])
+    b = np.array([1.0, 2.0, 0.0])
+    x, hist = lm(lambda x: a @ x - b, np.zeros(2), np.zeros(2), np.full(2, 1e6), 1.0, 20, 1e-6)
+    np.testing.assert_allclose(x, np.linalg.lstsq(a, b, rcond=None)[0], atol=1e-4)
+    assert all(h2 < h1 for h1, h2 in zip(hist, hist[1:]))
 
 
-@pytest.mark.parametrize("weighting", ["render", "uniform"])
-def test_refinement_lowers_its_energy_and_its_error(runtime, problem, weighting):
-    x, y, mu, logvar = problem
-    z, hist = refine_latent(runtime.decode_mapped, x, y, mu, logvar, RefineSettings(weighting=weighting))
-    assert len(hist) >= 2 and all(b < a for a, b in zip(hist, hist[1:]))
-    assert hist[-1] < 0.9 * hist[0]
-    before, after = _errors(runtime, x, y, mu), _errors(runtime, x, y, z)
-    k = 1 if weighting == "render" else 0
-    # measured on all 50k observations, not only the 4,096 it fitted
-    assert after[k] < 0.9 * before[k]
+def test_render_refinement_lowers_the_fit_render_error(runtime, problem):
+    obs, mu, logvar, fit, dec = problem
+    z, hist = refine_render(fit, dec, mu, logvar)
+    assert len(hist) >= 2 and hist[-1] < hist[0]
+    before, after = fit.score(dec.fr(dec.mapped(mu))), fit.score(dec.fr(dec.mapped(z)))
+    assert after > before + 0.1  # dB, on the FIT environments it minimized
 
 
-def test_each_weighting_wins_on_its_own_measure(runtime, problem):
-    x, y, mu, logvar = problem
-    z_r, _ = refine_latent(runtime.decode_mapped, x, y, mu, logvar, RefineSettings(weighting="render"))
-    z_u, _ = refine_latent(runtime.decode_mapped, x, y, mu, logvar, RefineSettings(weighting="uniform"))
-    assert not np.allclose(z_r, z_u, atol=1e-3)
-    err_r, err_u = _errors(runtime, x, y, z_r), _errors(runtime, x, y, z_u)
-    assert err_r[1] < err_u[1]  # render-weighted error: the render-weighted fit is better
-    assert err_u[0] < err_r[0]  # plain error: the uniform fit is better
+def test_correction_lowers_the_fit_render_error_without_decoder_calls(runtime, problem):
+    obs, mu, logvar, fit, dec = problem
+    y = dec.mapped(mu)
+    calls = []
+    dec_spy = PointDecoder(runtime, *fit.angles)
+    dec_spy.mapped = lambda z: calls.append(1)
+    v, hist = fit_correction(fit, dec_spy, y)
+    assert not calls and v.shape == (6,) and v.dtype == np.float32
+    assert np.array_equal(v, v.astype(np.float16).astype(np.float32))  # what is stored is what was judged
+    assert fit.score(dec.fr(y, v)) > fit.score(dec.fr(y))
 
 
-def test_refinement_is_deterministic(runtime, problem):
-    x, y, mu, logvar = problem
-    a, _ = refine_latent(runtime.decode_mapped, x, y, mu, logvar, RefineSettings(seed=3))
-    b, _ = refine_latent(runtime.decode_mapped, x, y, mu, logvar, RefineSettings(seed=3))
-    assert a.tobytes() == b.tobytes()
+def test_the_stored_candidate_is_never_worse_than_the_encoder_under_check(runtime, problem):
+    obs, mu, logvar, _, _ = problem
+    secs = {}
+    choice = choose_latent(runtime, obs, mu, logvar, EncodeSettings(correction=True), False, secs)
+    assert set(choice.scores) == {"encoder", "encoder+correction", "refined", "refined+correction"}
+    assert choice.scores[choice.name] == max(choice.scores.values()) >= choice.scores["encoder"]
+    check = GenericRenders(obs, CHECK)
+    dc = PointDecoder(runtime, *check.angles)
+    assert check.score(dc.fr(dc.mapped(choice.z), choice.correction)) == pytest.approx(choice.scores[choice.name], abs=0.01)
+    assert {"refine", "check"} <= set(secs)
 
 
-def test_unknown_weighting_is_rejected(runtime, problem):
-    x, y, mu, logvar = problem
-    with pytest.raises(ValueError, match="weighting"):
-        refine_latent(runtime.decode_mapped, x, y, mu, logvar, RefineSettings(weighting="linear"))
-
-
-def test_cli_records_the_weighting_and_rejects_unknown_ones(tmp_path):
-    from click.testing import CliRunner
-
-    from brdfz.archive import read_archive
-    from brdfz.cli.main import cli
-    from brdfz.formats.merl import write_merl
-
-    src = tmp_path / "red.binary"
-    write_merl(cached_analytic_table("ggx-red-plastic"), str(src))
-    runner = CliRunner()
-    zs = {}
-    for w in ("render", "uniform"):
-        out = tmp_path / f"{w}.brdfz"
-        r = runner.invoke(cli, ["encode", str(src), "-o", str(out), "--refine-weighting", w, "-q"])
-        assert r.exit_code == 0, r.output
-        entry = read_archive(str(out)).entries[0]
-        assert entry.metadata["encoder"]["refine_weighting"] == w
-        zs[w] = entry.z
-    assert not np.array_equal(zs["render"], zs["uniform"])
-    r = runner.invoke(cli, ["encode", str(src), "-o", str(tmp_path / "x.brdfz"), "--refine-weighting", "linear"])
-    assert r.exit_code == 2 and "linear" in r.output
-    assert not (tmp_path / "x.brdfz").exists()
-    assert json.dumps(entry.metadata)  # metadata stays plain JSON
-
-
-def test_default_weighting_depends_on_the_mode():
-    from brdfz.codec import EncodeSettings
-
-    assert EncodeSettings().weighting == "render"
-    assert EncodeSettings().to_dict()["refine_weighting"] == "render"
-    # mainnet: z only starts a fine-tuning on the plain mapped-domain error
-    assert EncodeSettings(mode="mainnet").weighting == "uniform"
-    assert EncodeSettings(mode="mainnet", refine_weighting="render").weighting == "render"
-    assert "refine_weighting" not in EncodeSettings(refine=False).to_dict()
-
-
-def test_library_rejects_an_unknown_weighting_with_a_typed_error(runtime):
-    from brdfz.codec import EncodeSettings, encode_observations
-    from brdfz.errors import BrdfzError
-
+def test_encoding_is_deterministic_and_records_its_choice(runtime):
     obs = cached_analytic_table("lambert-white").to_observations()
-    with pytest.raises(BrdfzError, match="weighting 'linear'"):
-        encode_observations(obs, runtime, EncodeSettings(refine_weighting="linear"))
+    a = encode_observations(obs, runtime, EncodeSettings(correction=True))
+    b = encode_observations(obs, runtime, EncodeSettings(correction=True))
+    assert a.entry.z.tobytes() == b.entry.z.tobytes() and a.choice == b.choice
+    assert a.entry.metadata["errors"]["check_psnr"] == a.candidates[a.choice]
+    assert (a.entry.correction is not None) == a.choice.endswith("+correction")
+
+
+def test_no_refine_stores_the_encoders_latent(runtime):
+    obs = cached_analytic_table("lambert-white").to_observations()
+    res = encode_observations(obs, runtime, EncodeSettings(refine=False))
+    mu, _ = runtime.encode(obs)
+    np.testing.assert_allclose(res.entry.z, mu, atol=2e-3)  # float16 storage
+    assert res.entry.correction is None and res.choice == "encoder"
+
+
+def test_mapped_refinement_lowers_the_mapped_error(runtime):
+    obs = cached_analytic_table("ggx-red-plastic").to_observations()
+    x, y = runtime.encoder_inputs(obs)
+    mu, logvar = runtime.encode_points(x, y)
+    z, hist = refine_mapped(runtime, x, y, mu, logvar, RefineSettings(points=4096))
+    sub = np.random.default_rng(5).choice(x.shape[0], 20000, replace=False)
+
+    def err(zz):
+        return float(np.mean((runtime.decode_mapped(x[sub], zz) - y[sub]) ** 2))
+
+    assert hist[-1] < hist[0] and err(z) < err(mu)
+
+
+def test_reference_at_bins_reads_a_tables_own_entries(rng):
+    table = cached_analytic_table("ggx-red-plastic")
+    obs = table.to_observations()
+    bins = np.sort(rng.choice(np.flatnonzero(table.valid.reshape(-1)), 300, replace=False))
+    f, known = reference_at_bins(obs, bins)
+    assert known.all()
+    np.testing.assert_allclose(f, table.rgb.reshape(-1, 3)[bins])
+    sparse = obs.subset(np.arange(0, len(obs), 2))
+    f2, known2 = reference_at_bins(sparse, bins)
+    assert 0 < known2.sum() < bins.size and np.all(f2[~known2] == 0)
+
+
+def test_unknown_objective_is_a_typed_error(runtime):
+    obs = cached_analytic_table("lambert-white").to_observations()
+    with pytest.raises(BrdfzError, match="objective 'linear'"):
+        encode_observations(obs, runtime, EncodeSettings(refine_objective="linear"))
+
+
+def test_default_objective_depends_on_the_mode():
+    assert EncodeSettings().objective == "render"
+    assert EncodeSettings(mode="mainnet").objective == "mapped"
+    assert EncodeSettings().to_dict()["refine_objective"] == "render"
+    assert "refine_objective" not in EncodeSettings(refine=False).to_dict()

@@ -159,3 +159,48 @@ def test_cli_init_from_an_exported_model_starts_from_its_weights(corpus_dir, tmp
                        capture_output=True, text=True)
     assert r.returncode == 1 and "not-a-model" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_adapting_the_released_model_keeps_its_conventions(corpus_dir, tmp_path):
+    """train --init-from the shipped released model, export: same conventions, a working full-grid encoder."""
+    pytest.importorskip("onnx", reason="export needs the onnx package ([train] extra)")
+    import json
+
+    from click.testing import CliRunner
+
+    from brdfz.cli.main import cli
+    from brdfz.runtime.model import PACKAGE_MODELS, NPRuntime
+
+    released = NPRuntime(os.path.join(PACKAGE_MODELS, "npbrdf"))
+    one = str(corpus_dir / "ggx-red-plastic.binary")
+    r = CliRunner().invoke(cli, ["train", one, "-o", str(tmp_path / "run"), "--steps", "2", "--batch", "1",
+                                 "--targets", "256", "--lr", "1e-12", "--precision", "fp32", "--log-every", "1",
+                                 "--init-from", released.folder])
+    assert r.exit_code == 0, r.output
+    ck = load_checkpoint(str(tmp_path / "run" / "checkpoint.pt"))
+    assert ck["config"]["conventions"] == released.manifest["conventions"]
+    r = CliRunner().invoke(cli, ["export-model", str(tmp_path / "run" / "checkpoint.pt"), "-o", str(tmp_path / "m"),
+                                 "--name", "npbrdf-adapted"])
+    assert r.exit_code == 0, r.output
+    man = json.load(open(tmp_path / "m" / "model.json"))
+    assert man["adapted_from"] == "npbrdf-zheng2021" and man["table_decode"] == released.manifest["table_decode"]
+    adapted = NPRuntime(str(tmp_path / "m"))
+    assert adapted.conventions == released.conventions
+    # a negligible learning rate: the recomputed below-horizon sum is the released one
+    np.testing.assert_allclose(man["full_grid"]["below_horizon_rsum"],
+                               released.manifest["full_grid"]["below_horizon_rsum"], rtol=1e-4, atol=1e-2)
+    x = released.grid_features[:2000]
+    z = np.full(7, 0.1, np.float32)
+    np.testing.assert_allclose(adapted.decode_mapped(x, z), released.decode_mapped(x, z), atol=1e-4)
+
+
+def test_full_grid_materials_hold_every_grid_entry(corpus_dir):
+    from brdfz.conventions import RELEASED_NPBRDF, Conventions
+
+    conv = Conventions.from_manifest({"conventions": RELEASED_NPBRDF})
+    m = load_material(str(corpus_dir / "ggx-red-plastic.binary"), conv)
+    assert m.x.shape == (1458000, 4) and m.y.shape == (1458000, 3)
+    from brdfz.brdf import merl_geometric_mask
+
+    below = ~merl_geometric_mask().ravel()
+    assert np.all(m.y[below] == 0) and np.all(m.y[~below].max(axis=1) > 0)

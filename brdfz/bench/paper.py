@@ -1,95 +1,62 @@
-"""The paper's released neural-process model (Zheng et al. 2021) as a peer method, ``paper-np``.
+"""The paper's method as published, ``paper-np``: the released encoder's latent, decoded at every bin.
 
-Encode: the released encoder on the full input table (``ReferenceModel.encode_full_table``), giving
-the 7-D latent mean (28 bytes as float32). Decode: the released decoder evaluated at every MERL bin
-centre above the horizon. Materials of EPFL/RGL origin (``.bsdf`` inputs and ``*_rgb`` names) follow
-the released model's EPFL convention: its training data carried the mean cosine factor
-(cos theta_i + cos theta_o) / 2, so f_r is multiplied by it before encoding and the decoded values
-are divided by it. Shared storage: the decoder weights (float32), counted once, as in the paper's
-Eq. 13; the encoder is not counted (it is only needed to make archives, not to read them).
+Zheng et al. (2021) encode a BRDF with the encoder alone (no per-material optimisation) and decode
+it with the decoder at every entry. This runs the converted released model shipped with brdfz
+(``brdfz/models/npbrdf``) through ONNX Runtime exactly that way: the full grid fed to the encoder,
+RGL/EPFL inputs in its mean-cosine convention, the decoder evaluated at all 1,096,216 bins in fp32
+(no phi_d interpolation). Storage: 7 float32 (28 bytes); shared: the decoder weights (float32),
+counted once as in the paper's Eq. 13. Not in ``all``: its full decode is slow, and ``brdfz-latent``
+reports the same encoder output among its candidates (benchmarks/latent_released.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..brdf import MERL_SHAPE, MerlTable, merl_geometric_mask, merl_grid_angles
-from ..geometry import cos_terms
+from ..brdf import MerlTable
+from ..errors import BrdfzError
 from .methods import Encoded, Method, MethodUnavailable, register_method
 
-LATENT_DIM = 7
-_CHUNK = 1 << 15
-_GEO: dict = {}
+RELEASED_MODEL = "npbrdf"
 
 
-def _geometry():
-    if not _GEO:
-        mask = merl_geometric_mask()
-        th, td, pd = merl_grid_angles()
-        ci, co = cos_terms(th, td, pd)
-        _GEO.update(flat=np.flatnonzero(mask.ravel()), th=th[mask], td=td[mask], pd=pd[mask],
-                    mean_cos=np.clip(0.5 * (ci + co), 1e-3, None)[mask])
-    return _GEO
+def _observations(table: MerlTable):
+    path = table.meta.get("path")
+    if table.meta.get("source") == "rgl" and path:
+        from ..formats.rgl import RglBsdf
 
-
-def uses_epfl_convention(table: MerlTable) -> bool:
-    from ..corpus.reference import is_epfl
-
-    if "epfl" in table.meta:
-        return bool(table.meta["epfl"])
-    return table.meta.get("source") == "rgl" or is_epfl(table.name)
+        return RglBsdf.from_file(path).observations()
+    return table.to_observations()
 
 
 class PaperNpMethod(Method):
     name = "paper-np"
-    description = "the paper's released NP model: its encoder -> 7-D latent -> its decoder"
+    description = "the paper's method: released encoder -> 7-D latent -> released decoder at every bin (fp32)"
 
     def __init__(self, ctx):
-        import os
+        from ..runtime.model import NPRuntime
 
-        if ctx.reference_path and not os.path.isfile(ctx.reference_path):
-            raise MethodUnavailable(f"reference weights {ctx.reference_path} not found")
-        self.model = ctx.reference_model()  # raises MethodUnavailable without the weights
-        self.shared_bytes = int(sum(v.nbytes for k, v in self.model.arrays.items() if k.startswith("dec.")))
+        try:
+            self.runtime = NPRuntime(RELEASED_MODEL)
+        except BrdfzError as e:
+            raise MethodUnavailable(str(e)) from None
+        self.shared_bytes = int(sum(w * h for w, h in self._layer_shapes()) * 4)
 
-    def prepare(self, table: MerlTable) -> None:
-        _geometry()
+    def _layer_shapes(self):
+        c = self.runtime.manifest["config"]
+        widths = [4 + c["latent_dim"], *c["dec_widths"], 3]
+        return [(a + 1, b) for a, b in zip(widths, widths[1:])]
 
     def encode(self, table: MerlTable) -> Encoded:
-        epfl = uses_epfl_convention(table)
-        src = table
-        if epfl:
-            geo = _geometry()
-            rgb = table.rgb.reshape(-1, 3)
-            scaled = np.full_like(rgb, np.nan)
-            scaled[geo["flat"]] = rgb[geo["flat"]] * geo["mean_cos"][:, None]
-            src = MerlTable.from_rgb(scaled.reshape(MERL_SHAPE + (3,)), name=table.name)
-        z = np.asarray(self.model.encode_full_table(src), dtype="<f4").reshape(LATENT_DIM)
-        return Encoded(payload=z, nbytes=int(z.nbytes), meta={"epfl": epfl, "name": table.name})
-
-    def decode_points(self, z, theta_h, theta_d, phi_d, epfl: bool) -> np.ndarray:
-        """f_r (N, 3) decoded from latent ``z`` at the given angles (all above the horizon)."""
-        from ..corpus.reference import paper_features, paper_unmap
-
-        z = np.asarray(z, dtype=np.float32)
-        n = np.size(theta_h)
-        vals = np.empty((n, 3))
-        for s in range(0, n, _CHUNK):
-            sl = slice(s, s + _CHUNK)
-            x = paper_features(theta_h[sl], theta_d[sl], phi_d[sl])
-            vals[sl] = paper_unmap(self.model.decode_mapped(x, z))
-        if epfl:
-            ci, co = cos_terms(theta_h, theta_d, phi_d)
-            vals /= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
-        return vals
+        obs = _observations(table)
+        mu, _ = self.runtime.encode(obs)
+        z = np.asarray(mu, "<f4")
+        return Encoded(payload=z, nbytes=int(z.nbytes),
+                       meta={"mean_cos": self.runtime.uses_mean_cos(obs), "name": table.name})
 
     def decode(self, encoded: Encoded) -> MerlTable:
-
-        geo = _geometry()
-        vals = self.decode_points(encoded.payload, geo["th"], geo["td"], geo["pd"], bool(encoded.meta.get("epfl")))
-        rgb = np.full((int(np.prod(MERL_SHAPE)), 3), np.nan)
-        rgb[geo["flat"]] = vals
-        return MerlTable.from_rgb(rgb.reshape(MERL_SHAPE + (3,)), name=encoded.meta.get("name", ""))
+        return self.runtime.decode_table(encoded.payload, name=encoded.meta.get("name", ""),
+                                         mean_cos_input=bool(encoded.meta.get("mean_cos")), phi_stride=1)
 
 
-register_method("paper-np", PaperNpMethod, description=PaperNpMethod.description)
+register_method("paper-np", PaperNpMethod, description=PaperNpMethod.description, default=False)

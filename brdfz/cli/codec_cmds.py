@@ -30,11 +30,14 @@ def _default_output(path: str, new_ext: str) -> str:
               help="latent: 7 floats decoded by the shared model; mainnet: a standalone small network.")
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="Refine the encoder's latent on the input's own observations.")
-@click.option("--iterations", type=click.IntRange(1, 100), default=8, show_default=True,
+@click.option("--iterations", type=click.IntRange(1, 100), default=4, show_default=True,
               help="Refinement iterations (Levenberg-Marquardt).")
-@click.option("--refine-weighting", type=click.Choice(["render", "uniform"]), default=None,
-              help="Refinement error weights: render = what a rendering sees (cos_i cos_o), the latent "
-                   "default; uniform = every entry alike, the mainnet default.")
+@click.option("--refine-objective", type=click.Choice(["render", "mapped"]), default=None,
+              help="What refinement minimizes: render = image error of small renders under generated "
+                   "environments (latent default; kept only if it renders better), mapped = the "
+                   "decoder's training error (mainnet default).")
+@click.option("--correction/--no-correction", default=False, show_default=True,
+              help="latent+: also store a 12-byte per-channel gain/offset correction when it renders better.")
 @click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed", "int8", "float32"]), default="float16",
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
@@ -56,7 +59,7 @@ def _default_output(path: str, new_ext: str) -> str:
 @quiet_option
 @verbose_option
 @json_option
-def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_dtype, finetune_steps, fraction, entry_name,
+def encode(inputs, output, mode, refine, iterations, refine_objective, correction, mainnet_dtype, finetune_steps, fraction, entry_name,
            embed_model, model_path, seed, keep, remove_input, force, quiet, verbose, as_json, latent_dtype,
            metadata_mode):
     """Encode MERL .binary / RGL .bsdf files ('-' = stdin) into .brdfz archives."""
@@ -66,6 +69,7 @@ def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_d
     from ..errors import BrdfzError
     from ..fileio import read_input
     from ..formats import load_observations
+    from ..runtime.embedded import embedded_metadata
     from ..runtime.model import NPRuntime
 
     if keep and remove_input:
@@ -77,8 +81,10 @@ def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_d
     if output == "-" and sys.stdout.isatty():
         raise BrdfzError("refusing to write binary data to a terminal (use -o FILE)")
     runtime = NPRuntime(model_path)
+    if correction and mode != "latent":
+        raise click.UsageError("--correction is for latent entries (--mode latent)")
     settings = EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations,
-                              refine_weighting=refine_weighting, fraction=fraction,
+                              refine_objective=refine_objective, correction=correction, fraction=fraction,
                               seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps)
     jobs = []  # (input, output or None for library mode)
     if output is None:
@@ -97,10 +103,12 @@ def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_d
             entries.append(res.entry)
             rows.append({"input": p, "entry": res.entry.name, "mode": mode, "observations": res.n_observations,
                          "seconds": {k: round(v, 4) for k, v in res.seconds.items()}})
+            if res.candidates:
+                rows[-1].update(kept=res.choice, check_psnr=res.candidates)
             if output is None:
                 arch = Archive([res.entry])
                 if embed_model and mode == "latent":
-                    arch.add(ModelEntry(runtime.name, runtime.decoder_bytes, {}))
+                    arch.add(ModelEntry(runtime.name, runtime.decoder_bytes, embedded_metadata(runtime)))
                 write_archive(arch, _default_output(p, ".brdfz"), force=force)
                 rows[-1]["output"] = _default_output(p, ".brdfz")
                 rows[-1]["bytes"] = os.path.getsize(rows[-1]["output"])
@@ -110,7 +118,7 @@ def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_d
         for e in entries:
             arch.add(e)
         if embed_model and mode == "latent":
-            arch.add(ModelEntry(runtime.name, runtime.decoder_bytes, {}))
+            arch.add(ModelEntry(runtime.name, runtime.decoder_bytes, embedded_metadata(runtime)))
         data = arch.to_bytes()
         write_archive(arch, output, force=force)
         for r in rows:
@@ -126,6 +134,8 @@ def encode(inputs, output, mode, refine, iterations, refine_weighting, mainnet_d
         for r in rows:
             size = r.get("bytes", r.get("archive_bytes"))
             extra = f"  {r['seconds']}" if verbose else ""
+            if verbose and "kept" in r:
+                extra += f"  kept {r['kept']} (check renders, dB: {r['check_psnr']})"
             click.echo(f"{r['input']} -> {r['output']} ({r['entry']}, {size} bytes){extra}", err=True)
 
 

@@ -49,17 +49,19 @@ def list_cmd(reference_path, as_json):
 @corpus.command("materialize")
 @click.argument("names", nargs=-1)
 @click.option("-o", "--out-dir", type=click.Path(file_okay=False), default=None,
-              help="Output folder (default: the cache, .cache/brdfz/reference or .../analytic).")
+              help="Output folder (default: the cache, .cache/brdfz/reference, .../analytic or .../nbrdf).")
 @click.option("--all", "all_reference", is_flag=True, help="All 151 reference materials.")
 @click.option("--held-out", is_flag=True, help="The held-out reference materials.")
 @click.option("--analytic", is_flag=True, help="The embedded analytic materials.")
+@click.option("--nbrdf", is_flag=True,
+              help="The 40 NBRDF fits of real MERL materials (../shared/data/nbrdf): independent evaluation data.")
 @click.option("--reference", "reference_path", type=click.Path(dir_okay=False), default=None)
 @click.option("--fraction", type=click.FloatRange(0, 1, min_open=True), default=1.0, show_default=True,
               help="Measure only this random fraction of the bins (others missing): cheaper tables.")
 @force_option
 @quiet_option
 @json_option
-def materialize_cmd(names, out_dir, all_reference, held_out, analytic, reference_path, fraction, force, quiet,
+def materialize_cmd(names, out_dir, all_reference, held_out, analytic, nbrdf, reference_path, fraction, force, quiet,
                     as_json):
     """Write MERL .binary tables (existing ones are kept unless -f)."""
     from ..corpus.cache import cache_dir
@@ -72,6 +74,16 @@ def materialize_cmd(names, out_dir, all_reference, held_out, analytic, reference
         folder = out_dir or cache_dir("analytic")
         os.makedirs(folder, exist_ok=True)
         results += materialize_analytic(folder, force=force)
+    if nbrdf:
+        from ..corpus.nbrdf import NbrdfFits, materialize_nbrdf
+
+        fits = NbrdfFits()
+        folder = out_dir or cache_dir("nbrdf")
+        os.makedirs(folder, exist_ok=True)
+        with Progress(len(fits.names), "materializing NBRDF tables", quiet) as bar:
+            for n in fits.names:
+                results += materialize_nbrdf(folder, [n], fits, force=force)
+                bar.update(1)
     if names or all_reference or held_out:
         from ..corpus.reference import ReferenceModel, materialize
         from ..corpus.split import HELD_OUT
@@ -92,7 +104,7 @@ def materialize_cmd(names, out_dir, all_reference, held_out, analytic, reference
                 results += materialize([n], folder, model, force=force, fraction=fraction)
                 bar.update(1)
     if not results:
-        raise BrdfzError("nothing to materialize: give NAMES, --all, --held-out or --analytic")
+        raise BrdfzError("nothing to materialize: give NAMES, --all, --held-out, --analytic or --nbrdf")
     rows = [{"name": n, "path": p, "seconds": s} for n, p, s in results]
     if as_json:
         emit_json(rows)

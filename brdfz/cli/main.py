@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     "brdfz.cli.archive_cmds",
     "brdfz.cli.codec_cmds",
     "brdfz.cli.train_cmd",
+    "brdfz.cli.model_cmds",
     "brdfz.cli.hypernet_cmd",
     "brdfz.cli.bench_cmd",
     "brdfz.cli.render_cmd",

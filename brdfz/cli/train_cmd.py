@@ -70,14 +70,32 @@ def train(inputs, out_dir, val_inputs, exclude, exclude_held_out, steps, batch_m
         raise BrdfzError("holds a checkpoint: use --resume to continue or another folder", out_dir)
     model_cfg = NPConfig(latent_dim=latent_dim, dec_widths=(dec_width,) * dec_depth)
     init_state = None
+    conventions = extras = None
     if init_from:
         init = _load_init(init_from)
         model_cfg, init_state = init.cfg, init.state_dict()
+        conventions, extras = _init_manifest(init_from)
     cfg = TrainConfig(steps=steps, batch_materials=batch_materials, n_targets=n_targets, lr=lr, seed=seed,
                       device=device, precision=precision, log_every=log_every, val_every=val_every,
-                      ckpt_every=ckpt_every, model=model_cfg)
+                      ckpt_every=ckpt_every, model=model_cfg, conventions=conventions, model_extras=extras)
     run(cfg, files, out_dir, val_files=list_inputs(val_inputs) if val_inputs else (), resume=resume, stop_at=stop_at,
         init_state=init_state)
+
+
+def _init_manifest(path: str):
+    """(conventions, extras) of a model folder or checkpoint a run starts from."""
+    import json
+
+    if os.path.isdir(path):
+        with open(os.path.join(path, "model.json")) as f:
+            man = json.load(f)
+        extras = {k: man[k] for k in ("table_decode", "latent_stats") if k in man}
+        extras["adapted_from"] = man.get("name", os.path.basename(os.path.normpath(path)))
+        return man.get("conventions"), extras
+    from ..model.train import load_checkpoint
+
+    cfg = load_checkpoint(path).get("config", {})
+    return cfg.get("conventions"), cfg.get("model_extras")
 
 
 def _load_init(path: str):
@@ -108,5 +126,7 @@ def export_model_cmd(checkpoint, out_dir, name, force):
     if os.path.exists(os.path.join(out_dir, "decoder.onnx")) and not force:
         raise BrdfzError("already holds a model; use -f to overwrite", out_dir)
     ck = load_checkpoint(checkpoint)
-    man = export_model(model_from_checkpoint(ck), out_dir, name, {"trained_steps": ck["step"]})
+    cfg = ck.get("config", {})
+    extra = dict(cfg.get("model_extras") or {}, trained_steps=ck["step"])
+    man = export_model(model_from_checkpoint(ck), out_dir, name, extra, conventions=cfg.get("conventions"))
     click.echo(f"{out_dir}: {name} decoder sha256 {man['decoder_sha256'][:16]}...", err=True)

@@ -44,12 +44,39 @@ class Material:
     source: str
 
 
-def load_material(path: str) -> Material:
+def load_material(path: str, conventions=None) -> Material:
+    """A file's training points in a model's conventions (brdfz's own when None).
+
+    For a ``full-grid`` model (the released one) the points are what its encoder was trained on:
+    every MERL grid entry, with the value the input gives above the horizon (an RGL file's own
+    interpolation at the bin centres, in the model's RGL convention) and y = 0 below it.
+    """
     obs = load_observations(path)
-    ok = np.all(np.isfinite(obs.rgb), axis=1)
-    obs = obs.subset(ok)
-    return Material(obs.name, angle_features(obs.theta_h, obs.theta_d, obs.phi_d), map_values(obs.rgb),
-                    obs.source_format)
+    if conventions is None or conventions.encoder_input != "full-grid":
+        ok = np.all(np.isfinite(obs.rgb), axis=1)
+        obs = obs.subset(ok)
+        if conventions is None:
+            return Material(obs.name, angle_features(obs.theta_h, obs.theta_d, obs.phi_d), map_values(obs.rgb),
+                            obs.source_format)
+        return Material(obs.name, conventions.angle_features(obs.theta_h, obs.theta_d, obs.phi_d),
+                        conventions.map_values(obs.rgb), obs.source_format)
+    from ..brdf import merl_geometric_mask, merl_grid_angles, merl_index
+    from ..geometry import cos_terms
+
+    th, td, pd = (g.ravel() for g in merl_grid_angles())
+    above = merl_geometric_mask().ravel()
+    f = np.zeros((th.size, 3))
+    if obs.interpolant is not None:
+        f[above] = np.asarray(obs.interpolant(th[above], td[above], pd[above]), np.float64)
+    else:
+        i, j, k = merl_index(obs.theta_h, obs.theta_d, obs.phi_d)
+        f[(i * 90 + j) * 180 + k] = obs.rgb
+    f = np.where(np.isfinite(f), np.clip(f, 0, None), 0.0)
+    f[~above] = 0.0
+    if conventions.rgl_input == "mean-cos" and obs.source_format == "rgl":
+        ci, co = cos_terms(th, td, pd)
+        f *= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+    return Material(obs.name, conventions.angle_features(th, td, pd), conventions.map_values(f), obs.source_format)
 
 
 class PointSampler:

@@ -145,8 +145,12 @@ def onnx_linear_type():
     return torch.nn.Linear
 
 
-def export_model(model, out_dir: str, name: str, extra: dict | None = None) -> dict:
-    """Write the ONNX graphs and ``model.json`` of a trained NeuralProcess into ``out_dir``."""
+def export_model(model, out_dir: str, name: str, extra: dict | None = None, conventions: dict | None = None) -> dict:
+    """Write the ONNX graphs and ``model.json`` of a trained NeuralProcess into ``out_dir``.
+
+    ``conventions`` (brdfz.conventions; None = brdfz's own) are recorded; for a full-grid encoder
+    the sum of its outputs over the grid entries below the horizon is recomputed from the weights.
+    """
     import hashlib
     import json
     import os
@@ -168,15 +172,36 @@ def export_model(model, out_dir: str, name: str, extra: dict | None = None) -> d
         "format": "brdfz-model/1",
         "name": name,
         "config": model.cfg.to_dict(),
-        "features": "x = (sqrt(theta_h/(pi/2)), theta_d/(pi/2), sin 2phi_d, cos 2phi_d)",
-        "value_mapping": "y = log1p^4(f_r) / 0.15",
         "decoder_sha256": hashlib.sha256(graphs["decoder"]).hexdigest(),
     })
+    if conventions is not None:
+        manifest["conventions"] = conventions
+        if conventions.get("encoder_input") == "full-grid":
+            manifest["full_grid"] = _below_horizon_sum(model, conventions)
+    else:
+        manifest.update(features="x = (sqrt(theta_h/(pi/2)), theta_d/(pi/2), sin 2phi_d, cos 2phi_d)",
+                        value_mapping="y = log1p^4(f_r) / 0.15")
     manifest.setdefault("files", {}).update(files)
     if extra:
         manifest.update(extra)
     _write(manifest_path, (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode())
     return manifest
+
+
+def _below_horizon_sum(model, conventions: dict) -> dict:
+    import torch
+
+    from ..brdf import merl_geometric_mask, merl_grid_angles
+    from ..conventions import Conventions
+
+    conv = Conventions.from_manifest({"conventions": conventions})
+    mask = merl_geometric_mask()
+    x = conv.angle_features(*(g[~mask] for g in merl_grid_angles()))
+    obs = torch.from_numpy(np.concatenate([x, np.zeros((x.shape[0], 3), np.float32)], axis=1))
+    with torch.no_grad():
+        h = model.h(obs).double().sum(0).numpy()
+    return {"grid_entries": int(mask.size), "below_horizon_entries": int((~mask).sum()),
+            "below_horizon_rsum": [float(v) for v in h]}
 
 
 def model_from_folder(model_dir: str):

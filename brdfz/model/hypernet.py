@@ -205,9 +205,29 @@ def _lr_at(cfg: DistillConfig, step: int) -> float:
     return cfg.lr * (cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
 
 
-def _teacher(np_model, x: np.ndarray, z: np.ndarray, precision: str) -> torch.Tensor:
+def _teacher(np_model, x: np.ndarray, z: np.ndarray, precision: str, to_model_features=None) -> torch.Tensor:
+    """The decoder's mapped values at mainNet features x (B, N, 4), converted to the model's own features."""
+    if to_model_features is not None:
+        x = to_model_features(x.reshape(-1, x.shape[-1])).reshape(x.shape[:-1] + (-1,))
     with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=precision == "bf16"):
-        return np_model.decode(torch.from_numpy(x), torch.from_numpy(z)).float()
+        return np_model.decode(torch.from_numpy(np.ascontiguousarray(x, np.float32)), torch.from_numpy(z)).float()
+
+
+def feature_converter(conventions):
+    """mainNet features (brdfz.features) -> a model's own features, or None when they are the same."""
+    from ..conventions import BRDFZ_NP7, Conventions
+
+    if conventions.features == Conventions.from_manifest({"conventions": BRDFZ_NP7}).features:
+        return None
+
+    def convert(x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, np.float64)
+        th = np.clip(x[:, 0], 0, None) ** 2 * (np.pi / 2)
+        td = x[:, 1] * (np.pi / 2)
+        pd = np.mod(0.5 * np.arctan2(x[:, 2], x[:, 3]), np.pi)
+        return conventions.angle_features(th, td, pd)
+
+    return convert
 
 
 def save_hypernet_checkpoint(path: str, hyper: HyperNet, opt, step: int, cfg: DistillConfig,
@@ -227,7 +247,7 @@ def hypernet_from_checkpoint(ck) -> HyperNet:
 
 
 def distill(np_model, latents: np.ndarray, cfg: DistillConfig | None = None, checkpoint: str | None = None,
-            resume: bool = False, log=None, extra: dict | None = None, **overrides):
+            resume: bool = False, log=None, extra: dict | None = None, to_model_features=None, **overrides):
     """Distill the decoder of ``np_model`` into a HyperNet. Returns (hyper, history).
 
     ``latents`` (M, d): latents of the training materials (:func:`training_latents`). Keyword
@@ -254,7 +274,7 @@ def distill(np_model, latents: np.ndarray, cfg: DistillConfig | None = None, che
     vrng = np.random.default_rng([cfg.seed, 999])
     vz = latents[vrng.choice(latents.shape[0], size=min(16, latents.shape[0]), replace=False)]
     vx = sample_features(vrng, vz.shape[0], 1024, cfg.grid_fraction)
-    vy = _teacher(np_model, vx, vz, "fp32")
+    vy = _teacher(np_model, vx, vz, "fp32", to_model_features)
     with torch.no_grad():  # start from a mainNet that outputs the mean teacher value
         hyper.base.data[-hyper.widths[-1]:] = vy.mean(dim=(0, 1)).clamp_min(0.05)
 
@@ -283,7 +303,7 @@ def distill(np_model, latents: np.ndarray, cfg: DistillConfig | None = None, che
         z = sampler.sample(rng, cfg.batch_latents)
         x = sample_features(rng, cfg.batch_latents, cfg.n_points, cfg.grid_fraction)
         tt = time.perf_counter()
-        y = _teacher(np_model, x, z, cfg.precision)
+        y = _teacher(np_model, x, z, cfg.precision, to_model_features)
         t_teacher += time.perf_counter() - tt
         for g in opt.param_groups:
             g["lr"] = _lr_at(cfg, step)

@@ -36,6 +36,12 @@ class TrainConfig:
     ckpt_every: int = 500
     n_val_points: int = 4096
     model: NPConfig = field(default_factory=NPConfig)
+    # The model's conventions (brdfz.conventions; None = brdfz's own): a run started from the
+    # released model keeps its feature map and full-grid encoder input, so its export reads the same.
+    conventions: dict | None = None
+    # Manifest keys of the model a run started from that its export carries on (table decode
+    # settings, latent statistics) and that model's name: an adapted model keeps its provenance.
+    model_extras: dict | None = None
 
     def to_dict(self):
         d = asdict(self)
@@ -127,8 +133,13 @@ def train(cfg: TrainConfig, files, out_dir: str, val_files=(), resume: bool = Fa
     ckpt_path = os.path.join(out_dir, "checkpoint.pt")
 
     t0 = time.perf_counter()
-    materials = materials if materials is not None else [load_material(f) for f in files]
-    val = make_val_sets([load_material(f) for f in val_files], cfg.n_val_points, cfg.seed)
+    conv = None
+    if cfg.conventions is not None:
+        from ..conventions import Conventions
+
+        conv = Conventions.from_manifest({"conventions": cfg.conventions})
+    materials = materials if materials is not None else [load_material(f, conv) for f in files]
+    val = make_val_sets([load_material(f, conv) for f in val_files], cfg.n_val_points, cfg.seed)
     say(f"loaded {len(materials)} training and {len(val)} validation materials in "
         f"{time.perf_counter() - t0:.1f} s ({sum(m.x.shape[0] for m in materials):,} points)")
     sampler = PointSampler(materials, cfg.seed)

@@ -1,8 +1,10 @@
-"""The shipped NP model through ONNX Runtime: encode observations, refine, decode tables.
+"""An NP model folder through ONNX Runtime: encode observations, decode points and tables.
 
-A model folder holds ``model.json`` (name, config, file list) and the ONNX graphs written by
-``brdfz.model.export``. Its identity, which latent entries of archives refer to, is the SHA-256
-of ``decoder.onnx``: the decoder is what turns a latent back into a BRDF.
+A model folder holds ``model.json`` (name, config, conventions, file list, traits) and the ONNX
+graphs written by ``brdfz export-model`` or ``brdfz import-model``. Its identity, which latent
+entries of archives refer to, is the SHA-256 of ``decoder.onnx``: the decoder is what turns a
+latent back into a BRDF. Everything model-specific around the graphs (angle features, value
+mapping, what the encoder is fed, how RGL inputs enter) comes from ``brdfz.conventions``.
 """
 
 from __future__ import annotations
@@ -14,20 +16,27 @@ from functools import cached_property
 
 import numpy as np
 
-from ..brdf import MerlTable, Observations, merl_geometric_mask, merl_grid_angles
+from ..brdf import MerlTable, Observations, merl_bin_centres, merl_geometric_mask, merl_grid_angles
+from ..conventions import Conventions
 from ..errors import ModelError
 from ..features import angle_features, map_values, unmap_values
+from ..geometry import cos_terms
 from .session import make_session
 
 PACKAGE_MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "models")
-DEFAULT_MODEL = "np7"
+DEFAULT_MODEL = "npbrdf"
 CHUNK = 1 << 16
+# A full-grid encoder's mean is estimated from at most this many valid entries (a random,
+# seeded subset): the mean of 2^18 encoder outputs is within rendering noise of the mean of
+# all 1.1M, at a quarter of the encode time (benchmarks/results/2026-12-16-encoder-points.md).
+FULL_GRID_ENCODER_POINTS = 1 << 18
 
 _GRID_FEATURES: np.ndarray | None = None
+_GRID_BY_CONVENTION: dict = {}
 
 
 def merl_grid_features() -> np.ndarray:
-    """Features of the MERL bin centres above the horizon, in the table's C order (cached)."""
+    """brdfz's own features (mainNets, spec §10) of the MERL bin centres above the horizon (cached)."""
     global _GRID_FEATURES
     if _GRID_FEATURES is None:
         mask = merl_geometric_mask()
@@ -35,6 +44,37 @@ def merl_grid_features() -> np.ndarray:
         _GRID_FEATURES = angle_features(th, td, pd)
         _GRID_FEATURES.setflags(write=False)
     return _GRID_FEATURES
+
+
+def grid_features(conv: Conventions) -> np.ndarray:
+    """A model's features of the MERL bin centres above the horizon, in the table's C order (cached)."""
+    key = conv.features
+    if key not in _GRID_BY_CONVENTION:
+        mask = merl_geometric_mask()
+        th, td, pd = (g[mask] for g in merl_grid_angles())
+        x = conv.angle_features(th, td, pd)
+        x.setflags(write=False)
+        _GRID_BY_CONVENTION[key] = x
+    return _GRID_BY_CONVENTION[key]
+
+
+_MEAN_COS: np.ndarray | None = None
+
+
+def grid_mean_cos() -> np.ndarray:
+    """(cos theta_i + cos theta_o) / 2 at the valid bin centres (floored at 1e-3), cached."""
+    global _MEAN_COS
+    if _MEAN_COS is None:
+        mask = merl_geometric_mask()
+        ci, co = cos_terms(*(g[mask] for g in merl_grid_angles()))
+        _MEAN_COS = np.clip(0.5 * (ci + co), 1e-3, None)
+        _MEAN_COS.setflags(write=False)
+    return _MEAN_COS
+
+
+def mean_cos(theta_h, theta_d, phi_d) -> np.ndarray:
+    ci, co = cos_terms(theta_h, theta_d, phi_d)
+    return np.clip(0.5 * (ci + co), 1e-3, None)
 
 
 def model_dir(name_or_path: str | None = None) -> str:
@@ -57,10 +97,11 @@ class NPRuntime:
         try:
             with open(os.path.join(self.folder, "model.json")) as f:
                 self.manifest = json.load(f)
-        except (OSError, ValueError) as e:
+            self.name = self.manifest["name"]
+            self.latent_dim = int(self.manifest["config"]["latent_dim"])
+        except (OSError, ValueError, KeyError, TypeError) as e:
             raise ModelError(f"cannot read model manifest: {e}", self.folder) from None
-        self.name = self.manifest["name"]
-        self.latent_dim = int(self.manifest["config"]["latent_dim"])
+        self.conventions = Conventions.from_manifest(self.manifest, self.folder)
         self.threads = threads
         # Full-table decodes may use the int8 decoder graph when the model card says its error is
         # within budget; refinement and point queries always use the fp32 definition.
@@ -71,9 +112,12 @@ class NPRuntime:
             self.precision = "fp32"
 
     def _bytes(self, key: str) -> bytes:
-        path = os.path.join(self.folder, self.manifest["files"][key])
-        with open(path, "rb") as f:
-            return f.read()
+        try:
+            path = os.path.join(self.folder, self.manifest["files"][key])
+            with open(path, "rb") as f:
+                return f.read()
+        except (OSError, KeyError) as e:
+            raise ModelError(f"model file {key!r} missing ({e})", self.folder) from None
 
     @cached_property
     def decoder_bytes(self) -> bytes:
@@ -102,29 +146,185 @@ class NPRuntime:
     def has(self, key: str) -> bool:
         return key in self.manifest.get("files", {})
 
+    @cached_property
+    def traits(self) -> dict:
+        """Editing directions shipped with the model (name -> (d,) vector); empty if it has none."""
+        t = self.manifest.get("traits") or {}
+        names, vectors = t.get("names", []), t.get("vectors", [])
+        if len(names) != len(vectors):
+            raise ModelError("model.json: traits names and vectors differ in length", self.folder)
+        return {str(n): np.asarray(v, np.float32) for n, v in zip(names, vectors)}
+
+    @cached_property
+    def latent_spread(self) -> np.ndarray | None:
+        """Per-dimension standard deviation of the training materials' latents, if the model records it."""
+        st = self.manifest.get("latent_stats")
+        return np.asarray(st["std"], np.float64) if st else None
+
+    # -- conventions ----------------------------------------------------------------------------
+    def features(self, theta_h, theta_d, phi_d) -> np.ndarray:
+        return self.conventions.angle_features(theta_h, theta_d, phi_d)
+
+    @property
+    def grid_features(self) -> np.ndarray:
+        return grid_features(self.conventions)
+
+    def uses_mean_cos(self, obs_or_format) -> bool:
+        """Whether an input of this source format enters (and its latent decodes) times the mean cosine."""
+        fmt = obs_or_format if isinstance(obs_or_format, str) else obs_or_format.source_format
+        return self.conventions.rgl_input == "mean-cos" and fmt == "rgl"
+
     # -- encode ---------------------------------------------------------------------------------
     def encode_points(self, x: np.ndarray, y: np.ndarray):
-        """Features (N, 4) and mapped values (N, 3) -> latent mean and log-variance (d,)."""
+        """Features (N, F) and mapped values (N, 3) -> latent mean and log-variance (d,).
+
+        For a ``full-grid`` encoder the points stand for the grid entries above the horizon: their
+        mean encoder output is weighted by the share of those entries, and the model's fixed sum
+        over the entries below the horizon (where the encoder was fed y = 0) is added.
+        """
+        total = self._encoder_sum(x, y)
+        if self.conventions.encoder_input == "full-grid":
+            fg = self.manifest["full_grid"]
+            above = fg["grid_entries"] - fg["below_horizon_entries"]
+            total = total * (above / x.shape[0]) + np.asarray(fg["below_horizon_rsum"], np.float64)[None]
+            r = (total / fg["grid_entries"]).astype(np.float32)
+        else:
+            r = (total / x.shape[0]).astype(np.float32)
+        mu, logvar = self._aggregator.run(["mu", "logvar"], {"r": r})
+        return mu[0], logvar[0]
+
+    def _encoder_sum(self, x, y) -> np.ndarray:
         obs = np.concatenate([x, y], axis=1).astype(np.float32)
         total = None
         for s in range(0, obs.shape[0], CHUNK):
             part = self._encoder.run(["rsum"], {"obs": obs[s:s + CHUNK]})[0].astype(np.float64)
             total = part if total is None else total + part
-        r = (total / obs.shape[0]).astype(np.float32)
-        mu, logvar = self._aggregator.run(["mu", "logvar"], {"r": r})
-        return mu[0], logvar[0]
+        return total
 
-    def encode(self, obs: Observations):
-        x, y = observation_arrays(obs)
-        return self.encode_points(x, y)
+    def encoder_inputs(self, obs: Observations, seed: int = 0):
+        """The (x, y) the encoder is fed for these observations, in the model's conventions.
+
+        A full-grid encoder wants the grid's entries: an input with its own interpolation (an RGL
+        file) is evaluated at the valid bin centres; scattered or sparse observations are used as
+        they are (the full-grid mean is then estimated from them). At most
+        ``FULL_GRID_ENCODER_POINTS`` points, a seeded random subset, go through the encoder.
+        """
+        th, td, pd, rgb = obs.theta_h, obs.theta_d, obs.phi_d, obs.rgb
+        if self.conventions.encoder_input == "full-grid" and obs.interpolant is not None:
+            mask = merl_geometric_mask()
+            th, td, pd = (g[mask] for g in merl_grid_angles())
+            rgb = None
+        ok = None
+        if th.size > FULL_GRID_ENCODER_POINTS and self.conventions.encoder_input == "full-grid":
+            rng = np.random.default_rng(seed)
+            keep = np.sort(rng.choice(th.size, FULL_GRID_ENCODER_POINTS, replace=False))
+            th, td, pd = th[keep], td[keep], pd[keep]
+            rgb = rgb[keep] if rgb is not None else None
+        if rgb is None:
+            rgb = np.asarray(obs.interpolant(th, td, pd), np.float64)
+        ok = np.all(np.isfinite(rgb), axis=1)
+        th, td, pd, rgb = th[ok], td[ok], pd[ok], np.clip(rgb[ok], 0, None)
+        if self.uses_mean_cos(obs):
+            rgb = rgb * mean_cos(th, td, pd)[:, None]
+        return self.features(th, td, pd), self.conventions.map_values(rgb)
+
+    def encode(self, obs: Observations, seed: int = 0):
+        return self.encode_points(*self.encoder_inputs(obs, seed))
 
     # -- decode ---------------------------------------------------------------------------------
     def decode_mapped(self, x: np.ndarray, z: np.ndarray, progress=None) -> np.ndarray:
         return run_decoder(self._decoder, x, z, progress)
 
-    def decode_table(self, z: np.ndarray, name: str = "", progress=None) -> MerlTable:
+    def decode_fr(self, z, theta_h, theta_d, phi_d, mean_cos_input: bool = False) -> np.ndarray:
+        """f_r (N, 3) at any Rusinkiewicz angles (0 below the horizon), fp32 decoder.
+
+        ``mean_cos_input``: the latent was encoded from values times the mean cosine (an RGL input
+        of a ``mean-cos`` model), so the decoded values are divided by it.
+        """
+        th, td, pd = (np.asarray(v, np.float64).ravel() for v in (theta_h, theta_d, phi_d))
+        f = self.conventions.unmap_values(self.decode_mapped(self.features(th, td, pd), z))
+        ci, co = cos_terms(th, td, pd)
+        f[(ci <= 0) | (co <= 0)] = 0.0
+        if mean_cos_input:
+            f /= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+        return f
+
+    def decode_at_mainnet_features(self, x: np.ndarray, z, mean_cos_input: bool = False) -> np.ndarray:
+        """brdfz-mapped f_r (N, 3) at brdfz's own (mainNet) features x: a teacher for mainNets."""
+        x = np.asarray(x, np.float64)
+        th = np.clip(x[:, 0], 0, None) ** 2 * (np.pi / 2)
+        td = x[:, 1] * (np.pi / 2)
+        pd = np.mod(0.5 * np.arctan2(x[:, 2], x[:, 3]), np.pi)
+        return map_values(self.decode_fr(z, th, td, pd, mean_cos_input))
+
+    @property
+    def phi_stride(self) -> int:
+        """Full-table decodes evaluate every k-th phi_d bin and interpolate (model.json ``table_decode``)."""
+        return int(self.manifest.get("table_decode", {}).get("phi_d_stride", 1))
+
+    def decode_grid_mapped(self, z: np.ndarray, progress=None, phi_stride: int | None = None) -> np.ndarray:
+        """Mapped values at the valid bin centres, in the table's C order."""
+        stride = self.phi_stride if phi_stride is None else int(phi_stride)
         session = self._decoder_int8 if self.precision == "int8" else self._decoder
-        return table_from_mapped(run_decoder(session, merl_grid_features(), z, progress), name)
+        if stride <= 1:
+            return run_decoder(session, self.grid_features, z, progress)
+        plan = phi_stride_plan(stride)
+        report = None
+        if progress:  # progress counts table entries, of which each sample stands for ~stride
+            share = plan.n_valid / plan.n_samples
+            report = lambda n: progress(int(round(n * share)))  # noqa: E731
+        y = run_decoder(session, self.features(*plan.angles), z, report)
+        return plan.interpolate(y)
+
+    def decode_table(self, z: np.ndarray, name: str = "", progress=None, mean_cos_input: bool = False,
+                     phi_stride: int | None = None, correction=None) -> MerlTable:
+        y = self.decode_grid_mapped(z, progress, phi_stride)
+        return table_from_mapped(y, name, self.conventions, mean_cos_input, correction)
+
+
+class PhiStridePlan:
+    """Evaluate a table at every ``stride``-th phi_d bin, then interpolate linearly between them.
+
+    The NP decoders are smooth along phi_d (their features are cos 2 phi_d and sin 2 phi_d), so
+    evaluating 1 bin in 4 and interpolating (periodically: phi_d and phi_d + pi are one
+    direction pair) renders like the full evaluation, at a quarter of the work; measured in
+    ``benchmarks/latent_decode.py``. Only the samples some valid bin interpolates from are evaluated.
+    """
+
+    def __init__(self, stride: int):
+        if 180 % stride:
+            raise ModelError(f"phi_d stride {stride} does not divide the 180 phi_d bins")
+        mask = merl_geometric_mask()
+        n = 180 // stride
+        i, j, k = np.nonzero(mask)
+        pos = k / stride
+        m0 = np.floor(pos).astype(np.int64)
+        self.t = (pos - m0)[:, None]
+        m1 = (m0 + 1) % n
+        needed = np.zeros((90, 90, n), bool)
+        needed[i, j, m0] = True
+        needed[i, j, m1] = True
+        slot = np.full((90, 90, n), -1, np.int64)
+        si, sj, sm = np.nonzero(needed)
+        slot[si, sj, sm] = np.arange(si.size)
+        self.i0, self.i1 = slot[i, j, m0], slot[i, j, m1]
+        th, td, pd = merl_bin_centres()
+        self.angles = (th[si], td[sj], pd[sm * stride])
+        self.n_samples = int(si.size)
+        self.n_valid = int(i.size)
+
+    def interpolate(self, y: np.ndarray) -> np.ndarray:
+        y = np.asarray(y, np.float32)
+        return ((1 - self.t) * y[self.i0] + self.t * y[self.i1]).astype(np.float32)
+
+
+_PLANS: dict = {}
+
+
+def phi_stride_plan(stride: int) -> PhiStridePlan:
+    if stride not in _PLANS:
+        _PLANS[stride] = PhiStridePlan(stride)
+    return _PLANS[stride]
 
 
 def run_decoder(session, x: np.ndarray, z: np.ndarray, progress=None) -> np.ndarray:
@@ -139,14 +339,27 @@ def run_decoder(session, x: np.ndarray, z: np.ndarray, progress=None) -> np.ndar
 
 
 def observation_arrays(obs: Observations):
+    """brdfz's own (mainNet) features and mapped values of the finite observations."""
     ok = np.all(np.isfinite(obs.rgb), axis=1)
     if not ok.all():
         obs = obs.subset(ok)
     return angle_features(obs.theta_h, obs.theta_d, obs.phi_d), map_values(obs.rgb)
 
 
-def table_from_mapped(y: np.ndarray, name: str = "") -> MerlTable:
-    """Mapped values at the valid bin centres -> MerlTable (below-horizon entries missing)."""
+def table_from_mapped(y: np.ndarray, name: str = "", conventions: Conventions | None = None,
+                      mean_cos_input: bool = False, correction=None) -> MerlTable:
+    """Mapped values at the valid bin centres -> MerlTable (below-horizon entries missing).
+
+    ``correction``: a latent+ correction (6 values: per-channel f_r log-gain, then mapped offset).
+    """
     rgb = np.full((90, 90, 180, 3), np.nan)
-    rgb[merl_geometric_mask()] = unmap_values(y)
+    if correction is not None:
+        y = np.asarray(y, np.float64) + np.asarray(correction, np.float64)[3:]
+    with np.errstate(over="ignore"):
+        f = conventions.unmap_values(y) if conventions is not None else unmap_values(y)
+    if mean_cos_input:
+        f /= grid_mean_cos()[:, None]
+    if correction is not None:
+        f *= np.exp(np.asarray(correction, np.float64)[:3])
+    rgb[merl_geometric_mask()] = f
     return MerlTable.from_rgb(rgb, name=name)

@@ -87,7 +87,7 @@ def _subset(n: int, k: int, seed: int, salt: int) -> np.ndarray:
     return np.sort(np.random.default_rng([seed, salt]).choice(n, size=k, replace=False))
 
 
-def mainnet_from_latent(runtime, z, x, y, settings, dense=None):
+def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None):
     """hyperNet(z) -> fine-tune on the observations (x, y) -> round to ``settings.mainnet_dtype``.
 
     ``dense`` (x, y), when given, are points of the source's own continuous BRDF
@@ -101,7 +101,12 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None):
     (both measured after the storage rounding, on up to EVAL_POINTS observations), and whether
     the fine-tuning started from the hyperNet output (1) or from a generic random mainNet (0,
     when that fits the observations better, e.g. a latent far outside the training distribution).
+    ``teacher(x)``: the decoder's mapped values at mainNet features x for this latent (prior points);
+    by default ``runtime.decode_mapped(x, z)``, right when the model's features are the mainNet's.
     """
+    if teacher is None:
+        def teacher(xp):
+            return runtime.decode_mapped(xp, np.asarray(z, np.float32))
     dtype = getattr(settings, "mainnet_dtype", "float16")
     steps = int(getattr(settings, "finetune_steps", 300))
     seed = int(getattr(settings, "seed", 0))
@@ -119,13 +124,13 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None):
     if dense is not None and len(dense[0]):
         xt = np.concatenate([xt, np.asarray(dense[0], np.float32)])
         yt = np.concatenate([yt, np.asarray(dense[1], np.float32)])
-    layers, info = _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info,
+    layers, info = _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info,
                              PRIOR_POINTS if xt.shape[0] < FINETUNE_POINTS else 0)
     y_known = y if dense is None else np.concatenate([y, np.asarray(dense[1], np.float32)])
     if steps > 0 and _extrapolates_wildly(layers, y_known):
         # Observations that leave parts of the domain uncovered (an RGL file's adaptive pattern)
         # can let the ReLU net grow without bound there; anchor those parts to the decoder.
-        layers, info = _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info,
+        layers, info = _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info,
                                  FALLBACK_PRIOR_POINTS)
         info["prior_points"] = FALLBACK_PRIOR_POINTS
     return layers, {k: float(f"{v:.5g}") for k, v in info.items() if np.isfinite(v)}
@@ -139,13 +144,13 @@ def _extrapolates_wildly(layers, y_obs) -> bool:
     return not np.all(np.isfinite(yg)) or float(yg.max()) > float(np.max(y_obs)) + EXTRAPOLATION_MARGIN
 
 
-def _finetune(runtime, z, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_points):
+def _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_points):
     info = dict(info)
     wt = np.ones(xt.shape[0], np.float32)
     if steps > 0 and prior_points > 0:
         # The decoder's prediction where observations are missing: a weak prior (PRIOR_WEIGHT per point).
         xp = uniform_features(np.random.default_rng([seed, 3]), prior_points)
-        yp = np.asarray(runtime.decode_mapped(xp, np.asarray(z, np.float32)), np.float32)
+        yp = np.asarray(teacher(xp), np.float32)
         xt, yt = np.concatenate([xt, xp]), np.concatenate([yt, yp])
         wt = np.concatenate([wt, np.full(prior_points, PRIOR_WEIGHT, np.float32)])
     start = init
