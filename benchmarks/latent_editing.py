@@ -154,6 +154,29 @@ def released_pairs(space, n: int = 30, seed: int = 0):
             "rows": rows}
 
 
+SWEEP = (-0.5, -0.2, 0.2, 0.5)
+
+
+def trait_sweep(arc, space):
+    """Diagnostic: the same 25 cases at other amounts (a negative amount expects the opposite sign)."""
+    from brdfz.edit.measure import measure
+    from brdfz.edit.space import entry_decoding
+
+    out = {}
+    for amount in SWEEP:
+        agree = 0
+        for m in TRAIT_MATERIALS:
+            e = arc[m]
+            corr, mc = entry_decoding(e)
+            base = measure(space.brdf(e.z, mc, corr))
+            for trait, prop, sign in TRAITS:
+                z = (e.z.astype(np.float64) + amount * space.trait(trait)).astype(np.float32)
+                delta = measure(space.brdf(z, mc, corr), [prop])[prop] - base[prop]
+                agree += bool(np.sign(delta) == sign * np.sign(amount))
+        out[str(amount)] = agree
+    return {"amounts": list(SWEEP), "agree_of_25": out}
+
+
 def trait_table(arc, space):
     from brdfz.edit.measure import measure
     from brdfz.edit.space import entry_decoding
@@ -274,6 +297,10 @@ def markdown(res) -> str:
                 row = next(x for x in t["rows"] if x["material"] == m and x["trait"] == tr)
                 cells.append(f"{row['before']:.3g} -> {row['after']:.3g} {'ok' if row['agrees'] else 'WRONG'}")
             L.append(f"| {m} | " + " | ".join(cells) + " |")
+    if "trait_sweep" in res:
+        s = res["trait_sweep"]["agree_of_25"]
+        L += ["", "Other amounts (a negative amount expects the opposite sign): "
+              + ", ".join(f"{a}: {v}/25" for a, v in s.items()) + "."]
     if "neighbours" in res:
         n = res["neighbours"]
         L += ["", "## Neighbours (100 released latents)", "",
@@ -296,7 +323,7 @@ def main():
     ap.add_argument("--reencode", action="store_true", help="Encode the inputs again.")
     ap.add_argument("--no-refine", action="store_true",
                     help="Encode the inputs without latent refinement (the encoder's posterior mean).")
-    ap.add_argument("--parts", default="blends,pairs,released,traits,neighbours,explore",
+    ap.add_argument("--parts", default="blends,pairs,released,traits,sweep,neighbours,explore",
                     help="Comma-separated parts to run; results merge into an existing NAME.json.")
     ap.add_argument("--explore-only", action="store_true",
                     help="Only time brdfz explore on the 100-entry library (results NAME-explore.json).")
@@ -352,6 +379,8 @@ def main():
     if "traits" in parts:
         rows = trait_table(arc, space)
         res["traits"] = {"amount": AMOUNT, "rows": rows, "agree": sum(r["agrees"] for r in rows), "total": len(rows)}
+    if "sweep" in parts:
+        res["trait_sweep"] = trait_sweep(arc, space)
     if "neighbours" in parts or "explore" in parts:
         lib, check = library100(os.path.join(CACHE, "lib100.brdfz"), runtime)
         res["library100"] = check

@@ -237,3 +237,16 @@ def test_info_reports_the_directional_albedo(work):
     assert r.exit_code == 0
     e = json.loads(r.output)["entries"][0]
     assert e["albedo_max"] is None and "nowhere-model" in e["albedo_unavailable"]
+    # an embedded model ONNX Runtime cannot load: still described, the energy says why it is missing
+    from brdfz.archive import ModelEntry
+    from brdfz.archive.mainnet import random_layers
+
+    fake = ModelEntry("fake", b"not an onnx graph" * 4)
+    broken = work / "broken.brdfz"
+    write_archive(Archive([fake, LatentEntry("z", entry.z, fake.sha256, "fake"),
+                           MainnetEntry("net", random_layers(seed=2), "float16")]), str(broken), force=True)
+    r = run("info", broken, "--json")
+    assert r.exit_code == 0, r.output
+    es = {x["name"]: x for x in json.loads(r.output)["entries"]}
+    assert es["z"]["albedo_max"] is None and "cannot evaluate the model" in es["z"]["albedo_unavailable"]
+    assert es["net"]["albedo_max"] > 0 and "albedo_max" not in es["fake"]

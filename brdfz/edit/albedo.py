@@ -133,13 +133,16 @@ def energy_warning(name: str, albedo: Albedo) -> str | None:
 
 def energy_info(entry, archive=None) -> dict:
     """``brdfz info`` fields of a BRDF entry: albedo_max and where; null with the reason if the
-    entry's model is not available."""
+    entry's model is not available or cannot be run (info describes any readable archive)."""
     from ..errors import BrdfzError
 
     try:
         return entry_albedo(entry, archive).to_dict()
     except BrdfzError as e:
         return {"albedo_max": None, "albedo_unavailable": e.message}
+    except Exception as e:  # e.g. an embedded model that ONNX Runtime cannot load
+        why = (str(e).strip().splitlines() or [type(e).__name__])[-1][:200]
+        return {"albedo_max": None, "albedo_unavailable": f"cannot evaluate the model: {why}"}
 
 
 def energy_line(d: dict) -> str:
