@@ -237,3 +237,24 @@ def test_latent_tables_are_cached_by_content(library, tmp_path, monkeypatch):
     monkeypatch.setenv("BRDFZ_RENDER_CACHE", "0")
     (tmp_path / "c" / "render" / files[0]).write_bytes(b"not a table")
     assert np.array_equal(brdf_from_entry(e, arc).padded, first.padded)  # decoded again, not read
+
+
+def test_bench_with_mitsuba_as_the_renderer(tmp_path):
+    """RGL input: Mitsuba's own measured plugin is the reference; a noise-floor row comes with it."""
+    import json
+
+    from conftest import need_shared
+
+    _llvm()
+    rgl = need_shared("data", "rgl", "cardboard_rgb.bsdf")
+    out = tmp_path / "bench.json"
+    r = _run("bench", rgl, "--renderer", "mitsuba", "--spp", 4, "--resolution", 16, "--methods", "npf",
+             "--json", out, "-q")
+    assert r.exit_code == 0, r.output
+    rep = json.loads(out.read_text())
+    assert rep["protocol"]["renderer"].startswith("mitsuba llvm_ad_rgb")
+    rows = {row["method"]: row for row in rep["results"]}
+    assert set(rows) == {"noise-floor", "npf"}
+    floor, npf = rows["noise-floor"]["psnr"]["default"], rows["npf"]["psnr"]["default"]
+    assert 5 < floor < 60 and 5 < npf < 60
+    assert [s["method"] for s in rep["summary"]] == ["noise-floor", "npf"]

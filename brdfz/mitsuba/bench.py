@@ -18,13 +18,14 @@ pixel and a fixed seed.
 
 Reconstructions are compared through their decoded tables (as in the project renderer), so a
 method's figure includes the table lookup but no per-method renderer difference. Tables are written
-to a temporary folder as MERL files for the plugin to read and removed afterwards.
+to a temporary folder as MERL files for the plugin to read (one file per distinct table, shared by
+the environments) and removed at exit.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
-import shutil
 import tempfile
 
 import numpy as np
@@ -32,6 +33,7 @@ import numpy as np
 from ..brdf import MerlTable, merl_geometric_mask
 
 NOISE_FLOOR = "noise-floor"
+_TABLE_DIR = tempfile.TemporaryDirectory(prefix="brdfz-mitsuba-bench-")  # removed at exit
 DEFAULT_SPP = 64
 
 
@@ -54,14 +56,7 @@ class MitsubaSphere:
         self.sphere = _Mask(sphere_mask(self.resolution))
         self.lights = ()  # Mitsuba samples the map itself: no median-cut lights
         self.n_terms = 0
-        self._tmp = tempfile.mkdtemp(prefix="brdfz-mitsuba-bench-")
         self.noise_floor: dict = {}
-
-    def close(self):
-        shutil.rmtree(self._tmp, ignore_errors=True)
-
-    def __del__(self):
-        self.close()
 
     def _render(self, bsdf: dict, seed: int) -> np.ndarray:
         from .scene import render_scene, sphere_scene
@@ -76,8 +71,16 @@ class MitsubaSphere:
             rgb = table.reshape(90, 90, 180, 3).copy()
             rgb[~merl_geometric_mask()] = np.nan
             table = MerlTable.from_rgb(rgb)
-        path = os.path.join(self._tmp, "table.binary")
-        write_merl(table, path, force=True)
+        # One file per distinct table, shared by the environments' scenes: the plugin then loads
+        # (and builds the sampler of) each table once, not once per environment.
+        digest = hashlib.sha256(np.ascontiguousarray(table.stored).tobytes()).hexdigest()[:24]
+        path = os.path.join(_TABLE_DIR.name, f"{digest}.binary")
+        if not os.path.exists(path):
+            for old in os.listdir(_TABLE_DIR.name):  # keep only the current few tables on disk
+                if len(os.listdir(_TABLE_DIR.name)) < 4:
+                    break
+                os.remove(os.path.join(_TABLE_DIR.name, old))
+            write_merl(table, path, force=True)
         return {"type": "brdfz", "filename": path}
 
     def render(self, table, reference_valid=None) -> np.ndarray:
