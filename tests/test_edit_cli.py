@@ -250,3 +250,29 @@ def test_info_reports_the_directional_albedo(work):
     es = {x["name"]: x for x in json.loads(r.output)["entries"]}
     assert es["z"]["albedo_max"] is None and "cannot evaluate the model" in es["z"]["albedo_unavailable"]
     assert es["net"]["albedo_max"] > 0 and "albedo_max" not in es["fake"]
+
+
+def test_mix_and_edit_keep_how_entries_decode(work):
+    """Correction blocks (gain/offset, the mean-cosine form of RGL inputs) travel with the latents."""
+    from brdfz.codec import correction_block, entry_decoding
+    from brdfz.edit.mix import edit_entry, mix_entries
+
+    s, a = space_and_entry(work / "lambert-white.brdfz")
+    _, b = space_and_entry(work / "beckmann-gray-rough.brdfz")
+    gain = np.array([0.1, 0.0, -0.1, 0.0, 0.0, 0.0], np.float32)
+    ra = LatentEntry("ra", a.z, a.model_hash, a.model_name, correction=correction_block(gain, True))
+    rb = LatentEntry("rb", b.z, b.model_hash, b.model_name, correction=correction_block(None, True))
+    m = mix_entries([ra, rb], [0.5, 0.5])
+    corr, mean_cos = entry_decoding(m)
+    assert mean_cos and np.allclose(corr, 0.5 * gain, atol=1e-3)
+    plain = mix_entries([ra, b], [0.5, 0.5])  # only one input in the mean-cosine form: dropped
+    assert not entry_decoding(plain)[1]
+    e = edit_entry(ra, s, [("bright", 0.2)])
+    assert entry_decoding(e)[1] and np.allclose(entry_decoding(e)[0], gain, atol=1e-3)
+    # the point evaluation applies them as decoding does: gain per channel, division by the mean cosine
+    th, td, pd = np.array([0.3]), np.array([0.4]), np.array([1.0])
+    f_plain = s.brdf(ra.z)(th, td, pd)
+    ci = np.cos(0.3) * np.cos(0.4) - np.sin(0.3) * np.sin(0.4) * np.cos(1.0)
+    co = np.cos(0.3) * np.cos(0.4) + np.sin(0.3) * np.sin(0.4) * np.cos(1.0)
+    expect = f_plain / (0.5 * (ci + co)) * np.exp(gain[:3].astype(np.float64))
+    np.testing.assert_allclose(s.entry_brdf(ra)(th, td, pd), expect, rtol=2e-3)

@@ -80,15 +80,18 @@ def blend(entries, weights):
     return z, corr, all(m for _, m in decs)
 
 
-def _entry_kwargs(correction, like) -> dict:
-    """Constructor options of LatentEntry beyond format 1.0 (storage dtype, correction), if any."""
+def _entry_kwargs(like, correction=None, mean_cos: bool = False, block=None) -> dict:
+    """Constructor options of LatentEntry beyond format 1.0: the storage dtype of ``like``, and the
+    correction block (``block`` as stored, or built from gain/offset values and the mean-cos form)."""
     kw = {}
     if getattr(like, "dtype", None) not in (None, "float32"):
         kw["dtype"] = like.dtype
-    if correction is not None:
-        from ..runtime.refine import CORRECTION_KIND
+    if block is None and (correction is not None or mean_cos):
+        from ..codec import correction_block
 
-        kw["correction"] = (CORRECTION_KIND, np.asarray(correction, np.float32))
+        block = correction_block(correction, mean_cos)
+    if block is not None:
+        kw["correction"] = block
     return kw
 
 
@@ -111,17 +114,15 @@ def mix_entries(entries, weights, name: str = "mix"):
         if e.dim != first.dim:
             raise BrdfzError(f"entries {first.name!r} and {e.name!r} have latents of {first.dim} and {e.dim} values")
     w = np.asarray(weights, np.float64)
-    z, corr, _ = blend(entries, w)
+    z, corr, mean_cos = blend(entries, w)
     formats = {e.metadata.get("source_format", "") for e in entries}
-    # A common source format is kept: it tells the decoder the form the latents were learned in
-    # (an RGL input of the released model decodes to f_r times the mean cosine, see space.py).
-    fmt = formats.pop() if len(formats) == 1 else ""
+    fmt = formats.pop() if len(formats) == 1 else ""  # a common source format is kept
     meta = {"source_format": fmt or MIX_SOURCE,
             "description": "blend of " + ", ".join(f"{x:.4g} x {e.name}" for x, e in zip(w, entries)),
             "extra": {"mix": {"inputs": [e.name for e in entries], "weights": [float(f"{x:.6g}") for x in w]}}}
     dtypes = {getattr(e, "dtype", "float32") for e in entries}
     like = first if len(dtypes) == 1 else None
-    return LatentEntry(name, z, first.model_hash, first.model_name, meta, **_entry_kwargs(corr, like))
+    return LatentEntry(name, z, first.model_hash, first.model_name, meta, **_entry_kwargs(like, corr, mean_cos))
 
 
 def parse_trait(spec: str) -> tuple[str, float]:
@@ -165,10 +166,9 @@ def edit_entry(entry, space, edits, name: str | None = None):
     history += [[k, float(f"{v:.6g}")] for k, v in edits]
     extra["trait_edits"] = history
     meta["extra"] = extra
-    from .space import entry_decoding
-
-    corr, _ = entry_decoding(entry)
-    return LatentEntry(name or entry.name, z, entry.model_hash, entry.model_name, meta, **_entry_kwargs(corr, entry))
+    # the entry's correction block (gain/offset, mean-cos form) applies to the moved latent as well
+    return LatentEntry(name or entry.name, z, entry.model_hash, entry.model_name, meta,
+                       **_entry_kwargs(entry, block=getattr(entry, "correction", None)))
 
 
 def json_copy(d: dict) -> dict:
