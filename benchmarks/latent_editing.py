@@ -250,8 +250,8 @@ def explore_timing(lib: str, site: str):
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     doc = json.loads(out)
     size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(site) for f in fs)
-    return {"wall_s": round(wall, 1), "reported_s": doc["seconds"], "cpu_s": round(cpu, 1), "site_bytes": size, "entries": doc["entries"],
-            "blends": doc["interpolations"], "loadavg_before": [round(x, 2) for x in load0],
+    return {"wall_s": round(wall, 1), "reported_s": doc["seconds"], "cpu_s": round(cpu, 1), "site_bytes": size,
+            "entries": doc["entries"], "blends": doc["interpolations"], "loadavg_before": [round(x, 2) for x in load0],
             "loadavg_after": [round(x, 2) for x in os.getloadavg()], "command": f"brdfz explore {lib} -o {site} -f"}
 
 
@@ -264,8 +264,9 @@ def _pairs_line(label, a) -> str:
 
 
 def markdown(res) -> str:
+    how = "`brdfz encode`" + ("" if res["inputs"]["refine"] else " --no-refine")
     L = [f"# Latent editing ({res['name']})", "", f"Model: {res['model']}. Command: `{res['command']}`. Inputs: "
-         f"{', '.join(res['inputs']['entries'])} (`brdfz encode`{'' if res['inputs']['refine'] else ' --no-refine'}).", ""]
+         f"{', '.join(res['inputs']['entries'])} ({how}).", ""]
     if "smoothness" in res:
         L += ["## Blends: 11 steps between two materials", "",
               "| pair | albedo monotone | albedo max/mean step | lobe width monotone | lobe max/mean step | passes |",

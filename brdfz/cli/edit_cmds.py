@@ -141,9 +141,9 @@ def edit_cmd(input, output, traits, list_traits, entry_name, force, quiet, as_js
     if list_traits:
         if input:
             arc, entry, path = _pick(input)
-            from ..edit.mix import _check_latent
+            from ..edit.mix import require_latent
 
-            _check_latent(entry, "a trait edit")
+            require_latent(entry, "a trait edit")
             space = space_for_entry(entry, arc)
         else:
             from ..runtime.model import NPRuntime
@@ -170,10 +170,10 @@ def edit_cmd(input, output, traits, list_traits, entry_name, force, quiet, as_js
         raise OutputExistsError("already exists; use -f to overwrite", output)
     arc, entry, path = _pick(input)
     edits = [parse_trait(s) for s in traits]
-    from ..edit.mix import _check_latent
+    from ..edit.mix import require_latent
 
     try:
-        _check_latent(entry, "a trait edit")
+        require_latent(entry, "a trait edit")  # before looking for its model
         new = edit_entry(entry, space_for_entry(entry, arc), edits, entry_name)
     except BrdfzError as err:
         raise BrdfzError(err.message, err.path or path) from None
@@ -257,8 +257,9 @@ def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_reso
     t0 = time.perf_counter()
     arc = read_archive(library)
     env = load_envmap(envmap)
-    settings = ExploreSettings(neighbours=neighbours, pair_neighbours=pairs if steps else 0, steps=steps if pairs else 0,
-                               resolution=resolution, lights=lights, step_resolution=step_resolution)
+    settings = ExploreSettings(neighbours=neighbours, pair_neighbours=pairs if steps else 0,
+                               steps=steps if pairs else 0, resolution=resolution, lights=lights,
+                               step_resolution=step_resolution)
     entries, _ = library_latents(arc)
     with Progress(n_work_items(len(entries), settings), "rendering", quiet) as bar:
         data, size, skipped = explore(arc, output, settings, force=force, envmap=env, progress=bar.update,

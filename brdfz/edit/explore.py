@@ -7,9 +7,9 @@ entries by latent distance (with the rendering PSNR between the spheres) and a s
 it with a chosen neighbour through precomputed steps of the latent interpolation.
 
 Everything is computed here, once: no server and no decoding in the browser. The cost is point
-evaluations of the decoder: one thumbnail sphere per entry and per interpolation step (48 x 48
-under 8 lights: about 9,700 points; blend steps 32 x 32: about 4,300), and the albedo quadrature (2,304 points) per entry; never a
-full table. The data sit in index.html (one JSON block), the images in thumbs/ and steps/.
+evaluations of the decoder: one thumbnail sphere per entry (48 x 48 under 8 lights: about 9,700
+points) and per blend step (32 x 32: about 4,300), and the albedo quadrature (2,304 points) per
+entry; never a full table. The data sit in index.html (one JSON block), the images in thumbs/ and steps/.
 """
 
 from __future__ import annotations

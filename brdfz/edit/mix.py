@@ -22,7 +22,7 @@ from .space import model_key, model_label
 MIX_SOURCE = "brdfz"
 
 
-def _check_latent(entry, what: str):
+def require_latent(entry, what: str):
     from ..archive import LatentEntry, MainnetEntry
 
     if isinstance(entry, MainnetEntry):
@@ -104,7 +104,7 @@ def mix_entries(entries, weights, name: str = "mix"):
 
     entries = list(entries)
     for e in entries:
-        _check_latent(e, "mix")
+        require_latent(e, "mix")
     first = entries[0]
     for e in entries[1:]:
         if model_key(e) != model_key(first):
@@ -154,7 +154,7 @@ def edit_entry(entry, space, edits, name: str | None = None):
     """A LatentEntry moved along the model's trait directions (``edits``: [(trait, amount), ...])."""
     from ..archive import LatentEntry
 
-    _check_latent(entry, "a trait edit")
+    require_latent(entry, "a trait edit")
     edits = list(edits)
     if not edits:
         raise BrdfzError("no trait edit given (--trait NAME=AMOUNT)")

@@ -76,10 +76,10 @@ def nearest(query_z, latents, k: int, exclude: int | None = None):
 
 def near(query, library_entries, space, k: int = 5, psnr: bool = True, envmap=None) -> NearResult:
     """The k latent entries of the library nearest the query's latent (itself excluded if present)."""
-    from .mix import _check_latent
+    from .mix import require_latent
     from .space import model_label
 
-    _check_latent(query, "near")
+    require_latent(query, "near")
     if k < 1:
         raise BrdfzError(f"-k must be at least 1, got {k}")
     keep, skipped = candidates(query, library_entries)
