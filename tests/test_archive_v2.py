@@ -117,17 +117,41 @@ def test_mixed_mainnet_dtype_layout_and_round_trip():
     widths = (4, 16, 32, 32, 16, 3)
     layers = random_layers(widths, seed=7)
     raw = encode_weights(layers, "mixed")
-    assert len(raw) == payload_size(widths, "mixed") == 2438  # 80 fp16 params x 2, 2,096 int8, 4 scales, 83 fp16 biases
+    # first and last layer float16 (80 + 51 parameters), W2-W4 int8 (2,048) with 80 float16 column
+    # scales, their 80 biases float16
+    assert len(raw) == payload_size(widths, "mixed") == 2 * 80 + 2 * 51 + 2048 + 2 * 80 + 2 * 80 == 2630
     back = decode_weights(raw, widths, "mixed")
-    assert np.array_equal(back[0][0], layers[0][0].astype(np.float16).astype(np.float32))  # layer 1 float16
-    for (W, b), (W2, b2) in zip(layers[1:], back[1:]):
-        assert np.max(np.abs(W - W2)) <= np.max(np.abs(W)) / 254 * 1.0001  # int8 rounding
+    for k in (0, 4):
+        assert np.array_equal(back[k][0], layers[k][0].astype(np.float16).astype(np.float32))
+    for (W, b), (W2, b2) in zip(layers[1:4], back[1:4]):
+        col = np.max(np.abs(W), axis=0)
+        assert np.all(np.max(np.abs(W - W2), axis=0) <= col / 254 * 1.002)  # per-column int8 rounding
         assert np.array_equal(b2, b.astype(np.float16).astype(np.float32))
+    # the column scales are the canonical float16 ones: re-encoding the decoded weights is exact
+    assert encode_weights(back, "mixed") == raw
+    at = 2 * 80  # W2's 32 float16 scales, then its int8 values
+    scales = np.frombuffer(raw, "<f2", 32, at).astype(np.float32)
+    q = np.frombuffer(raw, np.int8, 16 * 32, at + 64).reshape(16, 32)
+    assert np.array_equal(back[1][0], scales[None, :] * q.astype(np.float32))
+    assert np.all(np.abs(q).max(axis=0) == 127)
     e = MainnetEntry("n", layers, "mixed")
     data = Archive([e]).to_bytes()
     assert Archive.from_bytes(data)["n"] == e and Archive.from_bytes(data).to_bytes() == data
     with pytest.raises(InvalidEntryError, match="1.0 has no mainnet dtype mixed"):
         encode_archive_v1([e])
+
+
+def test_mixed_qat_rounding_is_the_stored_rounding():
+    torch = pytest.importorskip("torch")
+    from brdfz.runtime.mainnet import qat_round, qat_round_torch, quantize_layers
+
+    for seed in range(3):
+        layers = random_layers(seed=seed)
+        stored = quantize_layers(layers, "mixed")
+        for i, ((W, b), (Ws, bs)) in enumerate(zip(layers, stored)):
+            assert np.array_equal(qat_round(W, "mixed", True, i, 5), Ws)
+            assert np.array_equal(qat_round_torch(torch.tensor(W), "mixed", True, i, 5).numpy(), Ws)
+            assert np.array_equal(qat_round(b, "mixed", False, i, 5), bs)
 
 
 # ------------------------------------------------------------------------------ metadata

@@ -14,7 +14,9 @@ import numpy as np
 
 from . import layout as L
 from .errors import InvalidEntryError
-from .mainnet import decode_weights, encode_weights, param_count, quantize_int8
+from .mainnet import (
+    decode_weights, encode_weights, mixed_float16_layer, param_count, quantize_int8, quantize_int8_columns,
+)
 from .metadata import SchemaViolation, encode_metadata
 
 
@@ -272,15 +274,15 @@ class MainnetEntry(_Entry):
     @property
     def quantized(self) -> list[dict]:
         """Per tensor, in storage order: {"tensor": "W1"|"b1"|..., "shape", "values" (stored dtype),
-        "scale" (int8, and mixed weights after the first layer: one float32 per tensor)}."""
+        "scale" (int8: one float32 per tensor; the int8 matrices of mixed: float16 per column)}."""
         out = []
         for i, (W, b) in enumerate(self.stored_layers()):
             for label, t in ((f"W{i + 1}", W), (f"b{i + 1}", b)):
                 item = {"tensor": label, "shape": t.shape}
                 if self.dtype == "int8":
                     item["scale"], item["values"] = quantize_int8(t)
-                elif self.dtype == "mixed" and t.ndim == 2 and i > 0:
-                    item["scale"], item["values"] = quantize_int8(t)
+                elif self.dtype == "mixed" and t.ndim == 2 and not mixed_float16_layer(i, len(self.widths) - 1):
+                    item["scale"], item["values"] = quantize_int8_columns(t)
                 elif self.dtype == "mixed":
                     item["values"] = t.astype("float16")
                 else:

@@ -161,13 +161,13 @@ def encode_weights(layers, dtype: str) -> bytes:
         scales = np.array([s for s, _ in pairs], dtype="<f4").tobytes()
         return scales + b"".join(np.ascontiguousarray(q, dtype=np.int8).tobytes() for _, q in pairs)
     if dtype == "mixed":
-        out = []
+        out, n = [], len(tensors) // 2
         for i, (W, b) in enumerate(zip(tensors[0::2], tensors[1::2])):
-            if i == 0:
+            if mixed_float16_layer(i, n):
                 out.append(_float16_bytes([W, b]))
             else:
-                scale, q = quantize_int8(W)
-                out += [np.array([scale], "<f4").tobytes(), np.ascontiguousarray(q, np.int8).tobytes(),
+                scales, q = quantize_int8_columns(W)
+                out += [scales.astype("<f2").tobytes(), np.ascontiguousarray(q, np.int8).tobytes(),
                         _float16_bytes([b])]
         return b"".join(out)
     raise ValueError(f"unknown mainnet dtype {dtype!r}")
@@ -181,12 +181,61 @@ def _float16_bytes(tensors) -> bytes:
     return b"".join(h.tobytes() for h in half)
 
 
+# --- mixed: int8 weight matrices with one float16 scale per output channel (column) ---
+
+_F16_MAX_SCALE = np.float16(65504)
+
+
+def int8_column_scale(a: float) -> np.float16:
+    """Canonical float16 scale of a column with max |w| = ``a`` (float32): the smallest float16 s
+    with float32(float32(s) * 127) >= a; 0 when a < 2**-100. ValueError if no float16 is enough."""
+    a = np.float32(a)
+    if not a >= INT8_FLUSH:
+        return np.float16(0)
+    if np.float32(np.float32(_F16_MAX_SCALE) * _F127) < a:
+        raise ValueError("a weight is outside the int8c range (|w| > 65504 * 127)")
+    with np.errstate(over="ignore", under="ignore"):
+        s = np.float16(np.float64(a) / 127.0)
+    if not np.isfinite(s):
+        s = _F16_MAX_SCALE
+    up, down = np.float16(np.inf), np.float16(0)
+    while np.float32(np.float32(s) * _F127) < a:
+        s = np.nextafter(s, up)
+    while s > 0:
+        p = np.nextafter(s, down)
+        if np.float32(np.float32(p) * _F127) >= a:
+            s = p
+        else:
+            break
+    return np.float16(s)
+
+
+def quantize_int8_columns(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """float32 matrix (in, out) -> (float16 scales (out,), q int8 (in, out)), q = round-half-even(w / s)
+    in float64, clamped to [-127, 127]; a column with scale 0 is all zeros."""
+    W = np.asarray(W, dtype=np.float32)
+    amax = np.max(np.abs(W), axis=0) if W.shape[0] else np.zeros(W.shape[1], np.float32)
+    scales = np.array([int8_column_scale(a) for a in amax], dtype=np.float16)
+    s64 = scales.astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.where(s64 > 0, np.rint(W.astype(np.float64) / np.where(s64 > 0, s64, 1.0)), 0.0)
+    return scales, np.clip(q, -127, 127).astype(np.int8)
+
+
+
+
+def mixed_float16_layer(i: int, n_layers: int) -> bool:
+    """Dtype "mixed": layer ``i`` (0-based) of ``n_layers`` is float16 (the first and the last)."""
+    return i == 0 or i == n_layers - 1
+
+
 def payload_size(widths, dtype: str) -> int:
     from .layout import DTYPE_SIZES
 
     n_layers = len(widths) - 1
-    if dtype == "mixed":  # layer 1 float16; then per layer a float32 scale, int8 W, float16 b
-        return sum((2 if i == 0 else 1) * int(a) * int(b) + 2 * int(b) + (4 if i else 0)
+    if dtype == "mixed":  # first and last layer float16; between: float16 column scales, int8 W, float16 b
+        return sum(2 * int(a) * int(b) + 2 * int(b) if mixed_float16_layer(i, n_layers)
+                   else 2 * int(b) + int(a) * int(b) + 2 * int(b)
                    for i, (a, b) in enumerate(zip(widths[:-1], widths[1:])))
     return param_count(widths) * DTYPE_SIZES[dtype] + (8 * n_layers if dtype == "int8" else 0)
 
@@ -214,25 +263,26 @@ def decode_weights(payload: bytes, widths, dtype: str) -> list[tuple[np.ndarray,
             out.append(dequantize_int8(s, q).reshape(shape))
             pos += n
     elif dtype == "mixed":
+        n_layers = len(widths) - 1
         for i, (a, b) in enumerate(zip(widths[:-1], widths[1:])):
-            if i == 0:
+            if mixed_float16_layer(i, n_layers):
                 W = np.frombuffer(payload, dtype="<f2", count=a * b, offset=pos).astype(np.float32)
                 pos += 2 * a * b
                 if not np.all(np.isfinite(W)):
                     raise ValueError("a float16 weight is NaN or infinite")
                 out.append(W.reshape(a, b))
             else:
-                scale = np.frombuffer(payload, dtype="<f4", count=1, offset=pos).astype(np.float32)[0]
-                pos += 4
-                if not np.isfinite(scale):
+                scales = np.frombuffer(payload, dtype="<f2", count=b, offset=pos).astype(np.float32)
+                pos += 2 * b
+                if not np.all(np.isfinite(scales)):
                     raise ValueError("an int8 scale is NaN or infinite")
-                if np.signbit(scale):
+                if np.any(np.signbit(scales)):
                     raise ValueError("an int8 scale is negative")
-                q = np.frombuffer(payload, dtype=np.int8, count=a * b, offset=pos)
+                q = np.frombuffer(payload, dtype=np.int8, count=a * b, offset=pos).reshape(a, b)
                 pos += a * b
                 if np.any(q == -128):
                     raise ValueError("int8 value -128 is reserved")
-                out.append(dequantize_int8(scale, q).reshape(a, b))
+                out.append((scales[None, :] * q.astype(np.float32)).astype(np.float32))
             bias = np.frombuffer(payload, dtype="<f2", count=b, offset=pos).astype(np.float32)
             pos += 2 * b
             if not np.all(np.isfinite(bias)):

@@ -105,8 +105,8 @@ def golden_v2(add, M):
         version="2.0")
     add("v2-mainnet-mixed", [MainnetEntry("gold-metallic-paint", M.golden_layers((4, 8, 6, 3), 1), "mixed",
                                           {"errors": {"mainnet_mapped_rmse": 0.0400390625}})],
-        "2.0: a 4-8-6-3 mainNet in dtype 4 (mixed: layer 1 float16, int8 weights with a float32 scale per "
-        "tensor after it, float16 biases), compact metadata", version="2.0")
+        "2.0: a 4-8-6-3 mainNet in dtype 4 (mixed: first and last layer float16, W2 int8 with a float16 "
+        "scale per column, float16 biases), compact metadata", version="2.0")
     model = ModelEntry(mname, M.PLACEHOLDER_MODEL, {"source_format": "onnx", "source_file": "np_decoder.onnx"})
     blue = LatentEntry("blue-acrylic", M.Z_BLUE, sha, mname, M.META_BLUE, dtype="float16")
     red = LatentEntry("materials/red", M.Z_RED, sha_x, "another-model-3d-v2", {"source_format": "rgl"})
@@ -283,17 +283,22 @@ def malformed_v2(add, M):
     add("v2-correction-nan", one(record2(1, "g", body + correction_block(c_nan), comp)), "invalid_field",
         "correction holds a non-finite value", "2.0: a NaN correction value")
     # -- mainnet dtype 4 (mixed)
-    w = (4, 8, 3)
+    w = (4, 8, 6, 3)  # layer 2 (8 -> 6) is the int8 one: after W1, b1 (float16: 64 + 16 bytes)
     good = encode_weights(M.golden_layers(w, 3), "mixed")
     mix = lambda payload: one(record2(2, "m", M.mainnet_body(w, payload, dtype=4)))  # noqa: E731
+    at = 4 * 8 * 2 + 8 * 2  # the 6 float16 column scales of W2
     p = bytearray(good)
-    p[4 * 8 * 2 + 8 * 2 + 4] = 0x80  # first int8 weight of layer 2 (after W1, b1 float16 and the scale)
+    p[at + 12] = 0x80  # first int8 weight of W2
     add("v2-mainnet-mixed-minus-128", mix(bytes(p)), "invalid_field", "int8 value -128 is reserved",
         "2.0: q = -128 in W2 of a mixed mainNet")
     p = bytearray(good)
-    p[80:84] = struct.pack("<f", -0.01)
+    p[at:at + 2] = struct.pack("<e", -0.01)
     add("v2-mainnet-mixed-negative-scale", mix(bytes(p)), "invalid_field", "scale is negative",
-        "2.0: a negative int8 scale in a mixed mainNet")
+        "2.0: a negative column scale in a mixed mainNet")
+    p = bytearray(good)
+    p[at + 2:at + 4] = struct.pack("<e", float("nan"))
+    add("v2-mainnet-mixed-nan-scale", mix(bytes(p)), "invalid_field", "scale is NaN or infinite",
+        "2.0: a NaN column scale in a mixed mainNet")
     p = bytearray(good)
     p[64:66] = struct.pack("<e", float("inf"))
     add("v2-mainnet-mixed-inf-bias", mix(bytes(p)), "invalid_field", "float16 bias is NaN or infinite",

@@ -116,7 +116,7 @@ def _finetune_numpy(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from
         xb, yb, wb = (x, y, w) if idx is None else (x[idx], y[idx], w[idx])
         pairs = [(params[2 * i], params[2 * i + 1]) for i in range(len(params) // 2)]
         if qat_dtype != "float32" and step >= qat_from:
-            pairs = [(qat_round(W, qat_dtype, True, i), qat_round(b, qat_dtype, False, i))
+            pairs = [(qat_round(W, qat_dtype, True, i, len(pairs)), qat_round(b, qat_dtype, False, i, len(pairs)))
                      for i, (W, b) in enumerate(pairs)]
         loss, grads = loss_and_grads(pairs, xb, yb, wb)
         adam.step(params, [t for gw, gb in grads for t in (gw, gb)], lr_at(step, steps, lr))
@@ -142,8 +142,8 @@ def _finetune_torch(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from
         for i in range(len(params) // 2):
             W, b = params[2 * i], params[2 * i + 1]
             if qat:  # straight-through: forward on rounded weights, gradient to the float ones
-                W = W + (qat_round_torch(W, qat_dtype, True, i) - W).detach()
-                b = b + (qat_round_torch(b, qat_dtype, False, i) - b).detach()
+                W = W + (qat_round_torch(W, qat_dtype, True, i, len(params) // 2) - W).detach()
+                b = b + (qat_round_torch(b, qat_dtype, False, i, len(params) // 2) - b).detach()
             h = torch.relu(h @ W + b)
         wn = wb / (yb.shape[1] * wb.sum())
         loss = (wn[:, None] * (h - yb) ** 2).sum()

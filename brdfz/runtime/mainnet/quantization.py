@@ -5,16 +5,19 @@ Storage dtypes (spec/FORMAT.md, "mainnet entries"):
 
 - ``float32``, ``float16``: every tensor as such;
 - ``int8``: every tensor (weights and biases) as int8 with one float32 scale per tensor;
-- ``mixed`` (format 2.0): the first layer float16; the other layers' weights int8 with one float32
-  scale per tensor, all biases float16: 2,438 payload bytes for the default widths (float16:
-  4,518; int8: 2,299). The first layer is the one that int8 hurts: on the fp16 entry of
-  aluminium (NBRDF MERL), rounding only W1/b1 to per-tensor int8 raised the mapped RMSE from
-  0.0224 to 0.0370, rounding any one other layer to at most 0.0247 (``benchmarks/mainnet_quantization.py``
-  reports the rendering effect).
+- ``mixed`` (format 2.0): the first and the last layer float16; the weight matrices between them
+  int8 with one float16 scale per output channel (column), all biases float16: 2,630 payload
+  bytes for the default widths (float16: 4,518; int8: 2,299). Where int8 hurts, measured by
+  rounding one matrix of fp16 entries after the fact (``benchmarks/mainnet_quantization.py``
+  gives the rendering effect of whole dtypes): the first layer, on the angle features
+  (aluminium, NBRDF MERL: mapped RMSE 0.0224 -> 0.0370), and the last one (black-oxidized-steel:
+  -5.3 dB with per-tensor, -4.5 dB with per-column scales), while a per-column scale makes the
+  middle matrices nearly free (-0.3 / -1.1 / 0.0 dB for W2 / W3 / W4, against -5.4 / -4.0 / -0.9
+  per tensor).
 
 Quantization-aware training (``finetune.finetune_layers(qat_dtype=...)``) rounds the weights with
 :func:`qat_round` in the forward pass and passes the gradient straight through to the float32
-weights; the scale follows the weights (max |w| / 127 per tensor), as the archive
+weights; the scale follows the weights (max |w| / 127 per tensor, or per column for mixed), as the archive
 writer's canonical scale does to float32 rounding.
 """
 
@@ -23,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import BrdfzError
+from ...archive.mainnet import mixed_float16_layer
 from .network import widths_of
 
 DTYPES = ("float32", "float16", "int8", "mixed")
@@ -46,38 +50,55 @@ def quantize_layers(layers, dtype: str) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def _round_int8(t: np.ndarray, axis) -> np.ndarray:
+    """int8 rounding with the scale max |t| / 127 per tensor (``axis`` None, float32 scale) or per
+    column (``axis`` 0, the scale rounded up to float16 as the mixed dtype stores it)."""
     m = np.max(np.abs(t), axis=axis, keepdims=True) if t.size else np.zeros((1,) * t.ndim, t.dtype)
     ok = m >= INT8_FLUSH
     s = np.where(ok, m / np.float32(127), np.float32(1)).astype(np.float32)
+    if axis is not None:
+        with np.errstate(over="ignore"):
+            h = s.astype(np.float16)
+        up = h.astype(np.float32) * np.float32(127) < m
+        h[up] = np.nextafter(h[up], np.float16(np.inf))
+        down = np.nextafter(h, np.float16(0))
+        h = np.where(down.astype(np.float32) * np.float32(127) >= m, down, h)
+        s = h.astype(np.float32)
     return np.where(ok, np.clip(np.rint(t / s), -127, 127) * s, 0).astype(np.float32)
 
 
-def _as_float16(dtype: str, is_weight: bool, layer: int) -> bool:
-    return dtype == "float16" or (dtype == "mixed" and (layer == 0 or not is_weight))
+def _as_float16(dtype: str, is_weight: bool, layer: int, n_layers: int) -> bool:
+    return dtype == "float16" or (dtype == "mixed" and (mixed_float16_layer(layer, n_layers) or not is_weight))
 
 
-def qat_round(t: np.ndarray, dtype: str, is_weight: bool, layer: int = 0) -> np.ndarray:
-    """Fast storage rounding of one tensor (numpy) of layer ``layer`` (0-based), used inside
-    quantization-aware steps."""
+def qat_round(t: np.ndarray, dtype: str, is_weight: bool, layer: int = 0, n_layers: int = 1) -> np.ndarray:
+    """Fast storage rounding of one tensor (numpy) of layer ``layer`` (0-based) of ``n_layers``,
+    used inside quantization-aware steps."""
     if dtype == "float32":
         return t
-    if _as_float16(dtype, is_weight, layer):
+    if _as_float16(dtype, is_weight, layer, n_layers):
         with np.errstate(over="ignore"):
             return np.clip(t, -65504, 65504).astype(np.float16).astype(np.float32)
-    return _round_int8(t, None)
+    return _round_int8(t, 0 if dtype == "mixed" else None)
 
 
-def qat_round_torch(t, dtype: str, is_weight: bool, layer: int = 0):
+def qat_round_torch(t, dtype: str, is_weight: bool, layer: int = 0, n_layers: int = 1):
     """:func:`qat_round` in torch (no gradient through it: the caller applies the straight-through
     estimator ``t + (qat_round_torch(t) - t).detach()``)."""
     import torch
 
     if dtype == "float32":
         return t
-    if _as_float16(dtype, is_weight, layer):
+    if _as_float16(dtype, is_weight, layer, n_layers):
         return t.clamp(-65504, 65504).half().float()
-    m = t.detach().abs().max()
+    m = t.detach().abs()
+    m = m.amax(dim=0, keepdim=True) if dtype == "mixed" else m.max()
     ok = m >= INT8_FLUSH
     s = torch.where(ok, m / 127.0, torch.ones_like(m))
+    if dtype == "mixed":  # the float16 column scale the archive stores (smallest with s * 127 >= m)
+        h = s.half()
+        h = torch.where(h.float() * 127.0 < m, torch.nextafter(h, torch.full_like(h, float("inf"))), h)
+        down = torch.nextafter(h, torch.zeros_like(h))
+        s = torch.where(down.float() * 127.0 >= m, down, h).float()
+        s = torch.where(ok, s, torch.ones_like(s))
     q = torch.clamp(torch.round(t / s), -127, 127) * s
     return torch.where(ok, q, torch.zeros_like(q))
