@@ -3,10 +3,12 @@
 
     python benchmarks/speed_and_sparsity.py [--materials N] [--out benchmarks/results/speed.json]
 
-For each material (held-out reference tables from the cache, plus RGL files from ../shared) it
-times: encoder only, encoder + refinement, a full-table latent decode, and (when the model has a
-hyperNet) a mainnet encode and decode. Then it encodes from 100%, 10% and 1% of the observations
-(randomly dropped, fixed seed) and reports the rendering PSNR of each decode (the paper's Table 1).
+For each material (NBRDF MERL tables from the cache: `brdfz corpus materialize --nbrdf`) it
+times: encoder only, `brdfz encode`'s default (refinement and latent+ correction, kept by CHECK
+renders), a full-table latent decode (the shipped strided path, and every bin), and (when the
+model has a hyperNet) a mainnet encode and decode. Then it encodes from 100%, 10% and 1% of the
+observations (randomly dropped, fixed seed) and reports the rendering PSNR of each decode under
+the embedded default environment (the paper's Table 1).
 """
 
 from __future__ import annotations
@@ -24,25 +26,27 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from brdfz.codec import EncodeSettings, decode_entry, encode_observations  # noqa: E402
 from brdfz.corpus.cache import cache_dir  # noqa: E402
-from brdfz.corpus.split import HELD_OUT  # noqa: E402
 from brdfz.formats import load_observations  # noqa: E402
 from brdfz.formats.merl import read_merl  # noqa: E402
 from brdfz.runtime.model import NPRuntime  # noqa: E402
 
 
 def reference_tables(n):
-    folder = cache_dir("reference")
-    names = [m for m in HELD_OUT if os.path.exists(os.path.join(folder, m + ".binary"))][:n]
+    folder = cache_dir("nbrdf")
+    names = sorted(f[:-7] for f in os.listdir(folder) if f.endswith(".binary"))
+    step = max(1, len(names) // max(n, 1))
+    names = names[::step][:n]  # spread over the alphabetical list, not the first n
     return [(m, os.path.join(folder, m + ".binary")) for m in names]
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--materials", type=int, default=6)
+    ap.add_argument("--materials", type=int, default=8)
     ap.add_argument("--fractions", default="1,0.1,0.01")
     ap.add_argument("--envmap", default=None, help="EXR for rendering PSNR (default: embedded environment)")
     ap.add_argument("--out", default="benchmarks/results/speed_sparsity.json")
     ap.add_argument("--no-mainnet", action="store_true", help="skip the mainnet timings")
+    ap.add_argument("--no-sparsity", action="store_true", help="timings only")
     args = ap.parse_args()
     from brdfz.bench.envmap import default_envmap, load_envmap
     from brdfz.bench.render import LitSphere, psnr
@@ -60,19 +64,22 @@ def main():
         ref_img = render_sphere(ref, env)
         row = {"material": name}
         t = time.perf_counter()
-        plain = encode_observations(obs, rt, EncodeSettings(refine=False))
+        plain = encode_observations(obs, rt, EncodeSettings(refine=False, correction=False))
         row["encode_s_no_refine"] = time.perf_counter() - t
         t = time.perf_counter()
-        refined = encode_observations(obs, rt, EncodeSettings(refine=True))
+        refined = encode_observations(obs, rt, EncodeSettings())
         row["encode_s_refine"] = time.perf_counter() - t
         t = time.perf_counter()
         table = decode_entry(refined.entry, runtime=rt)
         row["decode_s_latent"] = time.perf_counter() - t
+        t = time.perf_counter()
+        rt.decode_table(refined.entry.z, phi_stride=1)
+        row["decode_s_latent_every_bin"] = time.perf_counter() - t
         row["psnr_refined"] = psnr(ref_img, render_sphere(table, env))
         row["psnr_plain"] = psnr(ref_img, render_sphere(decode_entry(plain.entry, runtime=rt), env))
-        for frac in [float(f) for f in args.fractions.split(",")]:
+        for frac in [] if args.no_sparsity else [float(f) for f in args.fractions.split(",")]:
             for refine in (False, True):
-                res = encode_observations(obs, rt, EncodeSettings(refine=refine, fraction=frac))
+                res = encode_observations(obs, rt, EncodeSettings(refine=refine, correction=refine, fraction=frac))
                 img = render_sphere(decode_entry(res.entry, runtime=rt), env)
                 row[f"psnr_f{frac:g}_{'refined' if refine else 'plain'}"] = psnr(ref_img, img)
         if rt.has("hypernet") and not args.no_mainnet:

@@ -24,8 +24,8 @@ class EncodeSettings:
     # mode, where z only starts a fine-tuning on the plain mapped-domain error.
     refine_objective: str | None = None
     # latent+: also fit a 6-value per-channel correction (spec correction kind 1), kept only if
-    # it renders better under the CHECK environments.
-    correction: bool = False
+    # it renders better under the CHECK environments (benchmarks/latent_released.py).
+    correction: bool = True
     fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
     seed: int = 0
     mainnet_dtype: str = "float16"
@@ -43,8 +43,8 @@ class EncodeSettings:
             d.update(refine_iterations=self.refine_iterations, refine_objective=self.objective)
             if self.objective == "mapped":
                 d["refine_points"] = self.refine_points
-        if self.correction:
-            d["correction"] = True
+        if self.mode == "latent":
+            d["correction"] = self.correction
         if self.fraction < 1:
             d["fraction"] = self.fraction
         if self.mode == "mainnet":

@@ -75,12 +75,15 @@ def test_encoding_is_deterministic_and_records_its_choice(runtime):
     assert (a.entry.correction is not None) == a.choice.endswith("+correction")
 
 
-def test_no_refine_stores_the_encoders_latent(runtime):
+def test_no_refine_no_correction_stores_the_encoders_latent(runtime):
     obs = cached_analytic_table("lambert-white").to_observations()
-    res = encode_observations(obs, runtime, EncodeSettings(refine=False))
+    res = encode_observations(obs, runtime, EncodeSettings(refine=False, correction=False))
     mu, _ = runtime.encode(obs)
     np.testing.assert_allclose(res.entry.z, mu, atol=2e-3)  # float16 storage
     assert res.entry.correction is None and res.choice == "encoder"
+    # the correction alone is a candidate too (latent+ without refinement)
+    res = encode_observations(obs, runtime, EncodeSettings(refine=False))
+    assert set(res.candidates) == {"encoder", "encoder+correction"}
 
 
 def test_mapped_refinement_lowers_the_mapped_error(runtime):

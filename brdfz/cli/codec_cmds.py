@@ -36,8 +36,9 @@ def _default_output(path: str, new_ext: str) -> str:
               help="What refinement minimizes: render = image error of small renders under generated "
                    "environments (latent default; kept only if it renders better), mapped = the "
                    "decoder's training error (mainnet default).")
-@click.option("--correction/--no-correction", default=False, show_default=True,
-              help="latent+: also store a 12-byte per-channel gain/offset correction when it renders better.")
+@click.option("--correction/--no-correction", default=None,
+              help="latent+ (latent mode's default): also store a 12-byte per-channel gain/offset correction "
+                   "when it renders better. --no-correction: a plain latent entry.")
 @click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed", "int8", "float32"]), default="float16",
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
@@ -83,6 +84,7 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
     runtime = NPRuntime(model_path)
     if correction and mode != "latent":
         raise click.UsageError("--correction is for latent entries (--mode latent)")
+    correction = (mode == "latent") if correction is None else correction
     settings = EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations,
                               refine_objective=refine_objective, correction=correction, fraction=fraction,
                               seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps)
