@@ -276,3 +276,22 @@ def test_mix_and_edit_keep_how_entries_decode(work):
     co = np.cos(0.3) * np.cos(0.4) + np.sin(0.3) * np.sin(0.4) * np.cos(1.0)
     expect = f_plain / (0.5 * (ci + co)) * np.exp(gain[:3].astype(np.float64))
     np.testing.assert_allclose(s.entry_brdf(ra)(th, td, pd), expect, rtol=2e-3)
+
+
+def test_edit_of_a_self_contained_archive_keeps_the_model_and_finds_its_traits(work):
+    """The embedded decoder is the released model's: its traits are that model's, found by identity."""
+    from brdfz.archive import ModelEntry
+    from brdfz.runtime.embedded import embedded_metadata
+    from brdfz.runtime.model import NPRuntime
+
+    rt = NPRuntime()
+    e = read_archive(str(work / "ggx-red-plastic.brdfz")).latents()[0]
+    src = work / "self-contained.brdfz"
+    write_archive(Archive([e, ModelEntry("decoder", rt.decoder_bytes, embedded_metadata(rt))]), str(src), force=True)
+    assert "bright" in run("edit", "--list-traits", src).output.splitlines()
+    out = work / "self-contained-edit.brdfz"
+    r = run("edit", src, "--trait", "bright=0.3", "-o", out)
+    assert r.exit_code == 0, r.output
+    arc = read_archive(str(out))
+    assert arc.is_self_contained() and len(arc.models()) == 1
+    np.testing.assert_allclose(arc.latents()[0].z, e.z + 0.3 * rt.traits["bright"], atol=2e-3)

@@ -144,7 +144,13 @@ def space_for_entry(entry, archive=None) -> LatentSpace:
             rt = _shipped_runtime(key)
             if rt is None:
                 raise err from None
-        _SPACES[key] = space_of_runtime(rt)
+        space = space_of_runtime(rt)
+        if not space.traits:  # e.g. a decoder embedded in the archive: the traits of the same model
+            shipped = _shipped_runtime(key)
+            if shipped is not None and shipped.traits:
+                donor = space_of_runtime(shipped)
+                space.traits, space.trait_source = donor.traits, donor.trait_source
+        _SPACES[key] = space
     return _SPACES[key]
 
 
