@@ -218,7 +218,9 @@ def test_render_cli_errors_are_one_line(library, tmp_path):
 
 
 def test_latent_tables_are_cached_by_content(library, tmp_path, monkeypatch):
-    from brdfz.archive import LatentEntry, read_archive
+    import copy
+
+    from brdfz.archive import read_archive
     from brdfz.render import cache
     from brdfz.render.material import brdf_from_entry
 
@@ -230,9 +232,11 @@ def test_latent_tables_are_cached_by_content(library, tmp_path, monkeypatch):
     assert files == [cache.entry_key(e) + ".npy"]
     again = brdf_from_entry(e, arc)
     np.testing.assert_array_equal(again.padded, first.padded)
-    other = LatentEntry("lambert-terracotta", np.asarray(e.z) + np.float32(0.25), e.model_hash, e.model_name)
+    other = copy.copy(e)  # the same entry (decoding options included) with another latent / name
+    other.z = np.asarray(e.z) + np.float32(0.25)
     assert cache.entry_key(other) != cache.entry_key(e)
-    renamed = LatentEntry("another-name", e.z, e.model_hash, e.model_name)
+    renamed = copy.copy(e)
+    renamed.name = "another-name"
     assert cache.entry_key(renamed) == cache.entry_key(e)
     monkeypatch.setenv("BRDFZ_RENDER_CACHE", "0")
     (tmp_path / "c" / "render" / files[0]).write_bytes(b"not a table")
