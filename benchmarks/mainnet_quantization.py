@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shlex
 import sys
 import time
@@ -137,6 +138,58 @@ def _model_with_hypernet() -> str | None:
     return os.path.join(os.path.dirname(HERE), "brdfz", "models", "np7")
 
 
+_LINE = re.compile(r"\[\d+/\d+\] (\S+): mainnet-(\S+)\s+default ([\d.]+) grace ([\d.]+) uffizi ([\d.]+)\s+rmse ([\d.]+)")
+
+
+def _db(v) -> str:
+    return "-" if v is None else f"{v:+.3f}"
+
+
+def merge_logs(specs, stem: str, force: bool) -> int:
+    """Per-material rendering PSNR of each variant from bench progress lines (2 decimals), paired
+    with float16 on the materials both have; mean / median / worst loss, and by source."""
+    rows: dict = {}
+    for spec in specs:
+        path, _, renames = spec.partition("=")
+        rename = dict(r.split(":", 1) for r in renames.split(",") if r)
+        for line in open(path):
+            m = _LINE.search(line)
+            if m:
+                name, variant = m[1], rename.get(m[2], m[2])
+                rows.setdefault(name, {})[variant] = [float(m[3]), float(m[4]), float(m[5])]
+    variants = sorted({v for r in rows.values() for v in r if v != "float16"})
+    out = []
+    for v in variants:
+        mats = sorted(k for k, r in rows.items() if v in r and "float16" in r)
+        loss = {k: float(np.mean(np.subtract(rows[k]["float16"], rows[k][v]))) for k in mats}
+        rgl = [loss[k] for k in mats if k.endswith("_rgb")]
+        merl = [loss[k] for k in mats if not k.endswith("_rgb")]
+        out.append({"variant": v, "n": len(mats), "n_rgl": len(rgl), "n_merl": len(merl),
+                    "psnr_float16": [float(np.mean([rows[k]["float16"][e] for k in mats])) for e in range(3)],
+                    "psnr": [float(np.mean([rows[k][v][e] for k in mats])) for e in range(3)],
+                    "loss_mean": float(np.mean(list(loss.values()))), "loss_median": float(np.median(list(loss.values()))),
+                    "loss_max": max(loss.values()), "worst": max(loss, key=loss.get),
+                    "loss_mean_rgl": float(np.mean(rgl)) if rgl else None,
+                    "loss_mean_merl": float(np.mean(merl)) if merl else None, "loss": loss})
+    lines = ["| variant | materials (RGL + MERL) | PSNR float16 (default / Grace / Uffizi) | PSNR variant | "
+             "loss vs float16: mean | median | worst (material) | mean RGL | mean MERL |",
+             "|---|---:|---|---|---:|---:|---|---:|---:|"]
+    for r in out:
+        f = " / ".join(f"{x:.2f}" for x in r["psnr_float16"])
+        p = " / ".join(f"{x:.2f}" for x in r["psnr"])
+        lines.append(f"| {r['variant']} | {r['n']} ({r['n_rgl']} + {r['n_merl']}) | {f} | {p} | "
+                     f"{r['loss_mean']:+.3f} dB | {r['loss_median']:+.3f} | {r['loss_max']:+.2f} ({r['worst']}) | "
+                     f"{_db(r['loss_mean_rgl'])} | {_db(r['loss_mean_merl'])} |")
+    for ext in (".json", ".md"):
+        if os.path.exists(stem + ext) and not force:
+            log(f"error: {stem + ext} exists (use -f)")
+            return 1
+    write_text(stem + ".json", json.dumps({"logs": specs, "variants": out}, indent=1), force=True)
+    write_text(stem + ".md", "\n".join(lines) + "\n", force=True)
+    print("\n".join(lines))
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--only", default="", help="comma-separated material names")
@@ -151,8 +204,13 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", metavar="STEM", default=None,
                     help="recompute the side-by-side table of an earlier run (its saved entries) with "
                          "the current archive format, without encoding anything")
+    ap.add_argument("--merge-logs", nargs="+", metavar="LOG[=OLD:NEW,...]", default=None,
+                    help="side-by-side table from the progress logs of earlier runs (=OLD:NEW renames a "
+                         "variant of that log, e.g. run1.log=mixed:mixed-v1), written to <name>.md/.json")
     ap.add_argument("-f", "--force", action="store_true")
     args = ap.parse_args(argv)
+    if args.merge_logs:
+        return merge_logs(args.merge_logs, os.path.join(args.out_dir, args.name), args.force)
 
     if args.sizes:
         stem = args.sizes[:-5] if args.sizes.endswith(".json") else args.sizes

@@ -50,7 +50,8 @@ def entry_info(arc, e, size: int) -> dict:
 def _quantization(dtype: str) -> str:
     return {"float32": "none (IEEE binary32)", "float16": "IEEE binary16 (round to nearest even)",
             "int8": "per-tensor float32 scale, value = scale * q, q in [-127, 127]",
-            "mixed": "layer 1 float16; int8 weights with a per-tensor float32 scale after it; float16 biases"}[dtype]
+            "mixed": "first and last layer float16; int8 matrices between them, a float16 scale per column; "
+                     "float16 biases"}[dtype]
 
 
 def _read(path):
