@@ -258,7 +258,8 @@ def test_bench_with_mitsuba_as_the_renderer(tmp_path):
     rep = json.loads(out.read_text())
     assert rep["protocol"]["renderer"].startswith("mitsuba llvm_ad_rgb")
     rows = {row["method"]: row for row in rep["results"]}
-    assert set(rows) == {"noise-floor", "npf"}
+    assert set(rows) == {"noise-floor", "reference-table", "npf"}
     floor, npf = rows["noise-floor"]["psnr"]["default"], rows["npf"]["psnr"]["default"]
     assert 5 < floor < 60 and 5 < npf < 60
-    assert [s["method"] for s in rep["summary"]] == ["noise-floor", "npf"]
+    assert [s["method"] for s in rep["summary"]] == ["noise-floor", "reference-table", "npf"]
+    assert 5 < rows["reference-table"]["psnr"]["default"] < 80

@@ -206,7 +206,7 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
     progress(f"lighting: {len(envmaps)} environment(s), {options.n_lights} lights, "
              f"{options.resolution}x{options.resolution} sphere")
     if options.renderer == "mitsuba":
-        from ..mitsuba.bench import NOISE_FLOOR, mitsuba_scenes, noise_floor_row
+        from ..mitsuba.bench import PSEUDO_METHODS, mitsuba_scenes, pseudo_rows
 
         scenes = mitsuba_scenes(envmaps, options.resolution, options.spp, log=progress)
     else:
@@ -221,7 +221,7 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         ref_imgs = [sc.render_reference(mat, ref_flat) if hasattr(sc, "render_reference") else sc.render(ref_flat)
                     for sc in scenes]
         if options.renderer == "mitsuba":
-            results.append(noise_floor_row(mat.name, scenes))
+            results += pseudo_rows(mat.name, scenes)
         if options.images_dir:
             from .exr import write_exr
 
@@ -292,7 +292,7 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         "skipped": [{"name": st.name, "reason": st.skipped} for st in states if st.skipped],
         "materials": [{"name": m.name, "source": m.source, "split": m.split, "path": m.path} for m in materials],
         "results": results,
-        "summary": summarize(results, ([NOISE_FLOOR] if options.renderer == "mitsuba" else [])
+        "summary": summarize(results, (list(PSEUDO_METHODS) if options.renderer == "mitsuba" else [])
                              + [st.name for st in states if st.skipped is None or
                                 any(r["method"] == st.name for r in results)],
                              [sc.envmap.name for sc in scenes]),

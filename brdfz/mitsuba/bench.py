@@ -15,6 +15,9 @@ pixel and a fixed seed.
   reference: what Monte Carlo noise alone costs in PSNR. A reconstruction whose PSNR is well
   below it differs visibly from the reference; near or above it, the difference is within the
   noise. It is reported as the pseudo-method ``noise-floor`` next to every method.
+* For an RGL input, ``reference-table``: the project renderer's reference (the file tabulated at
+  the MERL bin centres) through the plugin, against Mitsuba's ``measured`` reference: the part of
+  every method's error that comes from scoring tables against the original file.
 
 Reconstructions are compared through their decoded tables (as in the project renderer), so a
 method's figure includes the table lookup but no per-method renderer difference. Tables are written
@@ -33,6 +36,8 @@ import numpy as np
 from ..brdf import MerlTable, merl_geometric_mask
 
 NOISE_FLOOR = "noise-floor"
+REFERENCE_TABLE = "reference-table"
+PSEUDO_METHODS = (NOISE_FLOOR, REFERENCE_TABLE)
 _TABLE_DIR = tempfile.TemporaryDirectory(prefix="brdfz-mitsuba-bench-")  # removed at exit
 DEFAULT_SPP = 64
 
@@ -57,6 +62,7 @@ class MitsubaSphere:
         self.lights = ()  # Mitsuba samples the map itself: no median-cut lights
         self.n_terms = 0
         self.noise_floor: dict = {}
+        self.reference_table: dict = {}
 
     def _render(self, bsdf: dict, seed: int) -> np.ndarray:
         from .scene import render_scene, sphere_scene
@@ -98,6 +104,9 @@ class MitsubaSphere:
         ref = self._render(bsdf, self.seed)
         again = self._render(bsdf, self.seed + 1)
         self.noise_floor[material.name] = psnr(ref, again, self.sphere.mask)
+        if bsdf["type"] == "measured":  # what the MERL-table form of the file alone costs
+            table = self._render(self._table_bsdf(flat), self.seed)
+            self.reference_table[material.name] = psnr(ref, table, self.sphere.mask)
         return ref
 
 
@@ -105,11 +114,20 @@ def mitsuba_scenes(envmaps, resolution: int, spp: int = DEFAULT_SPP, variant: st
     return [MitsubaSphere(env, resolution, spp, 0, variant, log) for env in envmaps]
 
 
-def noise_floor_row(material_name: str, scenes) -> dict:
-    """The pseudo-method row: reference against itself with another seed, per environment."""
+def _row(material_name: str, method: str, scenes, attr: str) -> dict:
     ps = {}
     for sc in scenes:
-        v = sc.noise_floor.get(material_name)
+        v = getattr(sc, attr).get(material_name)
         ps[sc.envmap.name] = None if v is None or not np.isfinite(v) else round(float(v), 4)
-    return {"material": material_name, "method": NOISE_FLOOR, "bytes": 0, "shared_bytes": 0, "psnr": ps,
+    return {"material": material_name, "method": method, "bytes": 0, "shared_bytes": 0, "psnr": ps,
             "table_rmse": 0.0, "encode_s": 0.0, "decode_s": 0.0}
+
+
+def pseudo_rows(material_name: str, scenes) -> list[dict]:
+    """Rows next to the methods: ``noise-floor`` (the reference against itself with another seed)
+    and, for an RGL input, ``reference-table`` (the bench's own reference, the file tabulated at
+    the MERL bin centres, through the plugin: what any method scored on that table can reach)."""
+    rows = [_row(material_name, NOISE_FLOOR, scenes, "noise_floor")]
+    if any(material_name in sc.reference_table for sc in scenes):
+        rows.append(_row(material_name, REFERENCE_TABLE, scenes, "reference_table"))
+    return rows
