@@ -15,7 +15,7 @@ from ..conventions import BRDFZ_NP7
 from .model import NPRuntime
 
 # What a model entry's metadata carries of the model folder's manifest.
-EMBEDDED_KEYS = ("conventions", "table_decode", "config")
+EMBEDDED_KEYS = ("conventions", "table_decode", "config", "traits")
 
 
 def embedded_metadata(runtime: NPRuntime) -> dict:
@@ -33,6 +33,7 @@ class EmbeddedDecoder(NPRuntime):
         meta = dict(((model_entry.metadata or {}).get("extra") or {}).get("model") or {})
         self.folder = None
         self.manifest = {"name": model_entry.name, "conventions": meta.get("conventions", BRDFZ_NP7),
+                         "traits": meta.get("traits", {}),
                          "table_decode": meta.get("table_decode", {}), "files": {},
                          "config": meta.get("config", {})}
         self.name = model_entry.name
