@@ -39,38 +39,48 @@ def main():
     mrows, mmeta = load_rows(a.mitsuba)
     prows, _ = load_rows([a.project])
     envs = [e["name"] for e in mmeta["protocol"]["envmaps"]]
-    methods = [m for m in dict.fromkeys(k[1] for k in mrows) if m != "noise-floor"]
-    materials = sorted({k[0] for k in mrows if k[1] != "noise-floor" and k in prows})
+    pseudo = ("noise-floor", "reference-table")
+    methods = [m for m in dict.fromkeys(k[1] for k in mrows) if m not in pseudo]
+    materials = sorted({k[0] for k in mrows if k[1] not in pseudo and k in prows})
     out = [f"# brdfz bench: Mitsuba renderer against the project renderer ({len(materials)} materials)", "",
            f"- Mitsuba: {mmeta['protocol'].get('renderer', '')}; command: `{mmeta['command']}` (per file)",
            f"- Project renderer: `{a.project}`",
-           f"- Cells: Mitsuba PSNR (its noise floor) / project-renderer PSNR, dB; `rmse`: table RMSE in "
-           f"the Mitsuba report / the project report", ""]
+           f"- Cells: Mitsuba PSNR / project-renderer PSNR, dB; rows `noise-floor` (Mitsuba's reference "
+           f"against itself with another seed) and `reference-table` (the project's reference table through the "
+           f"plugin against Mitsuba's reference, where the report has it); `rmse`: table RMSE in the Mitsuba "
+           f"report / the project report", ""]
     out.append("| material | method | " + " | ".join(envs) + " | rmse |")
     out.append("|---|---|" + "---:|" * len(envs) + "---:|")
-    sums = {m: {e: ([], [], []) for e in envs} for m in methods}
+    sums = {m: {e: ([], []) for e in envs} for m in list(pseudo) + methods}
     for mat in materials:
-        floor = mrows.get((mat, "noise-floor"), {}).get("psnr", {})
+        for m in pseudo:
+            row = mrows.get((mat, m))
+            if row:
+                vals = [row["psnr"].get(e) for e in envs]
+                for e, v in zip(envs, vals):
+                    sums[m][e][0].append(v)
+                out.append(f"| {mat} | {m} | " + " | ".join(f"{v:.2f}" for v in vals) + " | |")
         for m in methods:
             if (mat, m) not in mrows or (mat, m) not in prows:
                 continue
             mr, pr = mrows[(mat, m)], prows[(mat, m)]
             cells = []
             for e in envs:
-                mv, pv, fv = mr["psnr"].get(e), pr["psnr"].get(e), floor.get(e)
-                cells.append(f"{mv:.2f} ({fv:.2f}) / {pv:.2f}")
+                mv, pv = mr["psnr"].get(e), pr["psnr"].get(e)
+                cells.append(f"{mv:.2f} / {pv:.2f}")
                 sums[m][e][0].append(mv)
-                sums[m][e][1].append(fv)
-                sums[m][e][2].append(pv)
+                sums[m][e][1].append(pv)
             out.append(f"| {mat} | {m} | " + " | ".join(cells) + f" | {mr['table_rmse']:.4f} / {pr['table_rmse']:.4f} |")
     out += ["", "**Means** over the materials above:", "",
             "| method | " + " | ".join(envs) + " |", "|---|" + "---:|" * len(envs)]
-    for m in methods:
+    for m in list(pseudo) + methods:
         cells = []
         for e in envs:
-            mv, fv, pv = sums[m][e]
-            cells.append(f"{np.mean(mv):.2f} ({np.mean(fv):.2f}) / {np.mean(pv):.2f}" if mv else "")
-        out.append(f"| {m} | " + " | ".join(cells) + " |")
+            mv, pv = sums[m][e]
+            n = f" (n={len(mv)})" if m in pseudo else ""
+            cells.append((f"{np.mean(mv):.2f}" + (f" / {np.mean(pv):.2f}" if pv else "") + n) if mv else "")
+        if any(cells):
+            out.append(f"| {m} | " + " | ".join(cells) + " |")
     with open(a.out, "w") as f:
         f.write("\n".join(out) + "\n")
     print("\n".join(out))
