@@ -8,12 +8,12 @@ Storage dtypes (spec/FORMAT.md, "mainnet entries"):
 - ``mixed`` (format 2.0): the first and the last layer float16; the weight matrices between them
   int8 with one float16 scale per output channel (column), all biases float16: 2,630 payload
   bytes for the default widths (float16: 4,518; int8: 2,299). Where int8 hurts, measured by
-  rounding one matrix of fp16 entries after the fact (``benchmarks/mainnet_quantization.py``
-  gives the rendering effect of whole dtypes): the first layer, on the angle features
-  (aluminium, NBRDF MERL: mapped RMSE 0.0224 -> 0.0370), and the last one (black-oxidized-steel:
-  -5.3 dB with per-tensor, -4.5 dB with per-column scales), while a per-column scale makes the
-  middle matrices nearly free (-0.3 / -1.1 / 0.0 dB for W2 / W3 / W4, against -5.4 / -4.0 / -0.9
-  per tensor).
+  rounding one matrix of a float16 entry after the fact
+  (``benchmarks/mainnet_layer_sensitivity.py black-oxidized-steel``; the rendering effect of
+  whole dtypes after QAT is ``benchmarks/mainnet_quantization.py``): the last layer, which sets
+  the output (-5.3 dB with a per-tensor, -4.5 dB with per-column scales), and the first, on the
+  angle features, while a per-column scale makes the middle matrices nearly free (-0.3 / -1.1 /
+  0.0 dB for W2 / W3 / W4, against -5.4 / -4.0 / -0.9 per tensor).
 
 Quantization-aware training (``finetune.finetune_layers(qat_dtype=...)``) rounds the weights with
 :func:`qat_round` in the forward pass and passes the gradient straight through to the float32
