@@ -47,6 +47,8 @@ def main():
     ap.add_argument("--out", default="benchmarks/results/speed_sparsity.json")
     ap.add_argument("--no-mainnet", action="store_true", help="skip the mainnet timings")
     ap.add_argument("--no-sparsity", action="store_true", help="timings only")
+    ap.add_argument("--only", default=None, help="comma-separated NBRDF material names instead of --materials")
+    ap.add_argument("--no-every-bin", action="store_true", help="skip the every-bin decode timing")
     args = ap.parse_args()
     from brdfz.bench.envmap import default_envmap, load_envmap
     from brdfz.bench.render import LitSphere, psnr
@@ -58,7 +60,10 @@ def main():
 
     rt = NPRuntime()
     rows = []
-    for name, path in reference_tables(args.materials):
+    tables = reference_tables(args.materials)
+    if args.only:
+        tables = [(m, os.path.join(cache_dir("nbrdf"), m + ".binary")) for m in args.only.split(",")]
+    for name, path in tables:
         ref = read_merl(path)
         obs = ref.to_observations()
         ref_img = render_sphere(ref, env)
@@ -72,9 +77,10 @@ def main():
         t = time.perf_counter()
         table = decode_entry(refined.entry, runtime=rt)
         row["decode_s_latent"] = time.perf_counter() - t
-        t = time.perf_counter()
-        rt.decode_table(refined.entry.z, phi_stride=1)
-        row["decode_s_latent_every_bin"] = time.perf_counter() - t
+        if not args.no_every_bin:
+            t = time.perf_counter()
+            rt.decode_table(refined.entry.z, phi_stride=1)
+            row["decode_s_latent_every_bin"] = time.perf_counter() - t
         row["psnr_refined"] = psnr(ref_img, render_sphere(table, env))
         row["psnr_plain"] = psnr(ref_img, render_sphere(decode_entry(plain.entry, runtime=rt), env))
         for frac in [] if args.no_sparsity else [float(f) for f in args.fractions.split(",")]:

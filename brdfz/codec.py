@@ -244,11 +244,14 @@ def runtime_for(entry, archive=None) -> NPRuntime:
 
                 _RUNTIMES[key] = EmbeddedDecoder(m)
                 return _RUNTIMES[key]
-    rt = NPRuntime()
-    if bytes(rt.sha256)[:16] != key:
-        raise ModelError(
-            f"entry {entry.name!r} was encoded with model {entry.model_name} "
-            f"({key.hex()[:16]}); the shipped model is {rt.name} ({rt.sha256.hex()[:16]}) and the "
-            f"archive embeds no matching decoder")
-    _RUNTIMES[key] = rt
-    return rt
+    from .runtime.model import shipped_models
+
+    for folder, sha in shipped_models().items():
+        if bytes.fromhex(sha)[:16] == key:
+            rt = NPRuntime(folder)
+            if bytes(rt.sha256)[:16] == key:  # the manifest's hash is the file's
+                _RUNTIMES[key] = rt
+                return rt
+    raise ModelError(
+        f"entry {entry.name!r} was encoded with model {entry.model_name or '(unnamed)'} ({key.hex()[:16]}); "
+        f"no shipped model ({', '.join(shipped_models())}) has that decoder and the archive embeds none")

@@ -36,7 +36,9 @@ class _Ours(Method):
         from ..runtime.model import NPRuntime
 
         try:
-            self.runtime = NPRuntime(ctx.options.get("model"))
+            from ..runtime.model import default_model
+
+            self.runtime = NPRuntime(ctx.options.get("model") or (None if self.mode == "latent" else default_model(self.mode)))
         except BrdfzError as e:
             raise MethodUnavailable(str(e)) from None
         if self.mode == "mainnet" and not self.runtime.has("hypernet"):

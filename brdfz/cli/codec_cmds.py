@@ -52,7 +52,8 @@ def _default_output(path: str, new_ext: str) -> str:
               help="Use only this random fraction of the observations (sparse-input experiments).")
 @click.option("--name", "entry_name", default=None, help="Entry name (default: input file name without extension).")
 @click.option("--embed-model", is_flag=True, help="Embed the ONNX decoder: a self-contained archive.")
-@click.option("--model", "model_path", default=None, help="Model folder (default: the shipped model).")
+@click.option("--model", "model_path", default=None,
+              help="Model folder or shipped model name (default: npbrdf in latent mode, np7 in mainnet mode).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("-k", "--keep", is_flag=True, help="Keep input files (the default).")
 @click.option("--rm", "remove_input", is_flag=True, help="Remove input files after a successful encode.")
@@ -81,7 +82,9 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
         output = "-"
     if output == "-" and sys.stdout.isatty():
         raise BrdfzError("refusing to write binary data to a terminal (use -o FILE)")
-    runtime = NPRuntime(model_path)
+    from ..runtime.model import default_model
+
+    runtime = NPRuntime(model_path or (None if mode == "latent" else default_model(mode)))
     if correction and mode != "latent":
         raise click.UsageError("--correction is for latent entries (--mode latent)")
     correction = (mode == "latent") if correction is None else correction

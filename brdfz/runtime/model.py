@@ -24,7 +24,11 @@ from ..geometry import cos_terms
 from .session import make_session
 
 PACKAGE_MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "models")
-DEFAULT_MODEL = "npbrdf"
+DEFAULT_MODEL = "npbrdf"  # latent mode: the paper's released model (benchmarks/latent_released.py)
+# mainnet mode starts from brdfz-np7's encoder and hyperNet: on the NBRDF and RGL sets its mainNets
+# rendered better than those started from the hyperNet distilled from the released decoder (README
+# "Mainnet mode"). A mainNet needs no shared model, so which model made it is invisible to readers.
+DEFAULT_MAINNET_MODEL = "np7"
 CHUNK = 1 << 16
 # A full-grid encoder's mean is estimated from at most this many valid entries (a random,
 # seeded subset): the mean of 2^18 encoder outputs is within rendering noise of the mean of
@@ -75,6 +79,22 @@ def grid_mean_cos() -> np.ndarray:
 def mean_cos(theta_h, theta_d, phi_d) -> np.ndarray:
     ci, co = cos_terms(theta_h, theta_d, phi_d)
     return np.clip(0.5 * (ci + co), 1e-3, None)
+
+
+def default_model(mode: str = "latent") -> str:
+    return DEFAULT_MAINNET_MODEL if mode == "mainnet" else DEFAULT_MODEL
+
+
+def shipped_models() -> dict:
+    """Folder name -> decoder SHA-256 (hex) of every model shipped in the package."""
+    out = {}
+    for name in sorted(os.listdir(PACKAGE_MODELS)):
+        try:
+            with open(os.path.join(PACKAGE_MODELS, name, "model.json")) as f:
+                out[name] = json.load(f).get("decoder_sha256", "")
+        except (OSError, ValueError):
+            continue
+    return out
 
 
 def model_dir(name_or_path: str | None = None) -> str:
