@@ -1,6 +1,7 @@
 """Side by side: ``brdfz bench --renderer mitsuba`` reports against the project renderer's report.
 
-Reads one or more Mitsuba bench JSON files (e.g. one per material) and one project-renderer bench
+Reads one or more Mitsuba bench JSON files (e.g. one per material, or one holding
+``{"reports": [...]}``) and one project-renderer bench
 JSON of the same materials and methods; writes a markdown table per material and method: Mitsuba
 PSNR with its noise floor, project-renderer PSNR, per environment, then the means over the
 materials both cover. The table RMSE of both reports is printed too: equal values show that both
@@ -22,11 +23,12 @@ def load_rows(paths):
     rows, meta = {}, None
     for p in paths:
         with open(p) as f:
-            rep = json.load(f)
-        meta = meta or rep
-        for r in rep["results"]:
-            if "error" not in r:
-                rows[(r["material"], r["method"])] = r
+            data = json.load(f)
+        for rep in data.get("reports", [data]):  # a bench report, or {"reports": [report, ...]}
+            meta = meta or rep
+            for r in rep["results"]:
+                if "error" not in r:
+                    rows[(r["material"], r["method"])] = r
     return rows, meta
 
 
