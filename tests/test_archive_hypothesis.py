@@ -132,9 +132,19 @@ def unknowns(draw):
 
 
 entries = st.one_of(latents(), mainnets(), models(), unknowns())
+def _one_name_per_model(es) -> bool:
+    """2.0 names each model once (the first non-empty name of its entries): entries of one model ID
+    that disagree on its name cannot all come back as written, by design."""
+    names: dict = {}
+    for e in es:
+        if isinstance(e, LatentEntry) and names.setdefault(e.model_id, e.model_name) != e.model_name:
+            return False
+    return True
+
+
 archives = st.lists(entries, max_size=5, unique_by=lambda e: e.name).filter(
     lambda es: len({e.sha256 for e in es if isinstance(e, ModelEntry)}) == sum(isinstance(e, ModelEntry) for e in es)
-).map(Archive)
+).filter(_one_name_per_model).map(Archive)
 
 
 # ---------------------------------------------------------------------------- round trip

@@ -91,7 +91,7 @@ def test_pca_method_storage_and_leave_one_out(monkeypatch, tmp_path):
 def test_registry_expands_skips_and_registers():
     ctx = BenchContext(pca_k=(2,))
     names = expand_method_names(["all"], ctx)
-    assert names[:2] == ["npf", "pca-k2"] and "paper-np" in names and "brdfz-latent" in names
+    assert names[:2] == ["npf", "pca-k2"] and "paper-np" not in names and "brdfz-latent" in names
     assert expand_method_names(["npf,pca-k4", "npf"], ctx) == ["npf", "pca-k4"]
     with pytest.raises(BrdfzError):
         expand_method_names(["nope"], ctx)

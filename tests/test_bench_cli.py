@@ -56,7 +56,7 @@ def unavailable_method():
 def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, capsys, monkeypatch, unavailable_method):
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     j, md = tmp_path / "r.json", tmp_path / "r.md"
-    code, out, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf,pca-k2,paper-np,unavailable-test",
+    code, out, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf,pca-k2,unavailable-test",
                           "--pca-train", "analytic", "--reference", str(tmp_path / "absent.npz"),
                           "--json", str(j), "--markdown", str(md)] + FAST, capsys)
     assert code == 0, err
@@ -68,13 +68,13 @@ def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, capsys, monke
     assert by["npf"]["bytes"] == 3264 and by["npf"]["psnr"]["default"] > 50
     assert by["pca-k2"]["bytes"] == 24 and by["pca-k2"]["shared_bytes"] > 4 * 1_000_000 * 4
     assert by["npf"]["encode_s"] >= 0 and by["npf"]["decode_s"] >= 0 and by["npf"]["table_rmse"] < 0.05
-    assert {s["name"] for s in report["skipped"]} == {"paper-np", "unavailable-test"}
+    assert {s["name"] for s in report["skipped"]} == {"unavailable-test"}
     assert any("leaving out" in n for n in report["notes"])
     assert report["protocol"]["resolution"] == 40 and report["protocol"]["envmaps"][0]["name"] == "default"
     text = md.read_text()
     assert "| method | bytes/BRDF |" in text and "ggx-red-plastic" in text and "Command:" in text
     assert "MEAN (1)" in out and "PSNR default" in out
-    assert "skipped paper-np" in out and "skipped unavailable-test: needs weights" in out
+    assert "skipped unavailable-test: needs weights" in out
     # outputs exist: refused without -f, before any work
     code, _, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf", "--json", str(j)], capsys)
     assert code == 1 and "already exists" in err
@@ -183,3 +183,16 @@ def test_list_methods(capsys):
     assert code == 0
     for name in ("npf", "pca", "paper-np", "brdfz-latent", "brdfz-mainnet"):
         assert name in out
+
+
+def test_bench_with_no_arguments_is_a_labelled_demo(tmp_path, capsys, monkeypatch):
+    from brdfz.cli.bench_cmd import DEMO_MATERIALS, DEMO_METHODS
+
+    monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
+    j = tmp_path / "r.json"
+    code, out, err = run(["bench", "--methods", "npf", "--json", str(j)] + FAST, capsys)
+    assert code == 0, err
+    assert "a demo on 4 embedded analytic materials" in err and "understate" in err and "README" in err
+    report = json.loads(j.read_text())
+    assert [m["name"] for m in report["materials"]] == list(DEMO_MATERIALS)
+    assert set(DEMO_METHODS[0].split(",")) == {"npf", "pca-k5", "brdfz-latent", "brdfz-mainnet"}

@@ -157,7 +157,7 @@ def test_library_embedded_model_and_formats(work, tmp_path):
 
 def test_sparse_input_still_encodes(work, tmp_path):
     out = tmp_path / "sparse.brdfz"
-    r = brdfz("encode", work / "lambert-terracotta.binary", "--fraction", "0.01", "-o", out)
+    r = brdfz("encode", work / "lambert-terracotta.binary", "--fraction", "0.01", "-o", out, "--metadata", "full")
     assert r.returncode == 0, r.stderr.decode()
     from brdfz.archive import read_archive
 

@@ -66,13 +66,15 @@ def _split_list(values) -> list[str]:
                    "plugin (RGL references through Mitsuba's measured plugin; a noise-floor row).")
 @click.option("--spp", type=click.IntRange(1, 1 << 16), default=64, show_default=True,
               help="Samples per pixel with --renderer mitsuba.")
+@click.option("--model", "model_path", default=None,
+              help="Model folder or shipped model name for brdfz-latent/brdfz-mainnet (default: each mode's own).")
 @click.option("--no-per-material", is_flag=True, help="Only the mean rows on stdout.")
 @click.option("--list-methods", is_flag=True, help="List the registered methods and exit.")
 @force_option
 @quiet_option
 @verbose_option
 def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution, n_lights, reference_path,
-          json_out, md_out, images_dir, plot_out, renderer, spp, no_per_material, list_methods, force, quiet,
+          json_out, md_out, images_dir, plot_out, renderer, spp, model_path, no_per_material, list_methods, force, quiet,
           verbose):
     """Compare representations of measured BRDFs by size and by their look under light.
 
@@ -120,7 +122,7 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     if len(set(names)) != len(names):
         raise BrdfzError(f"two environments share a name: {', '.join(names)} (rename one file)")
     ctx = BenchContext(pca_k=ks, reference_path=reference_path, log=log if verbose else (lambda m: None),
-                       verbose=verbose, options={"pca_train": pca_train})
+                       verbose=verbose, options={"pca_train": pca_train, "model": model_path})
     if images_dir:
         os.makedirs(images_dir, exist_ok=True)
         if not force:
