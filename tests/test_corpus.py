@@ -80,3 +80,37 @@ def test_materialize_writes_merl_files(reference_npz, tmp_path):
     assert np.array_equal(t.valid, merl_geometric_mask())
     assert materialize(["white-paint"], str(tmp_path), m)[0][2] is None  # cached
     assert np.nanmax(t.rgb) > np.nanmin(t.rgb) > 0
+
+
+def test_nbrdf_tables_follow_the_fits_recipe(tmp_path):
+    """NBRDF MERL tables (brdfz.corpus.nbrdf): the data README's evaluation, written as MERL files."""
+    from conftest import need_shared
+
+    from brdfz.brdf import merl_geometric_mask
+    from brdfz.corpus.nbrdf import NbrdfFits, materialize_nbrdf
+    from brdfz.formats.merl import read_merl
+
+    fits = NbrdfFits(need_shared("data", "nbrdf", "merl_nbrdf_shared.npz"))
+    assert len(fits.names) == 40 and "aluminium" in fits.names
+    k = fits.names.index("blue-fabric")
+    a = fits.arrays
+    th, td, pd = 0.4, 0.7, 1.2
+    x = np.array([np.sin(th), 0, np.cos(th), np.sin(td) * np.cos(pd), np.sin(td) * np.sin(pd), np.cos(td)])
+    h = np.maximum(x @ a["w0"][k] + a["b0"][k], 0)
+    h = np.maximum(h @ a["w1"][k] + a["b1"][k], 0)
+    want = np.maximum(np.expm1(h @ a["w2"][k] + a["b2"][k]), 0)
+    np.testing.assert_allclose(fits.eval_fr("blue-fabric", [th], [td], [pd])[0], want, rtol=1e-5)
+    (name, path, secs), = materialize_nbrdf(str(tmp_path), ["blue-fabric"], fits)
+    table = read_merl(path)
+    assert np.array_equal(table.valid, merl_geometric_mask()) and np.all(table.rgb[table.valid] >= 0)
+    assert materialize_nbrdf(str(tmp_path), ["blue-fabric"], fits)[0][2] is None  # kept, not rewritten
+
+
+def test_nbrdf_errors_name_the_problem(monkeypatch):
+    import brdfz.corpus.nbrdf as nb
+    from brdfz.errors import BrdfzError
+
+    monkeypatch.setattr(nb, "DEFAULT_LOCATIONS", ())
+    monkeypatch.delenv(nb.NBRDF_ENV, raising=False)
+    with pytest.raises(BrdfzError, match="merl_nbrdf_shared.npz not found"):
+        nb.NbrdfFits()

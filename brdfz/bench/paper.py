@@ -16,17 +16,9 @@ import numpy as np
 from ..brdf import MerlTable
 from ..errors import BrdfzError
 from .methods import Encoded, Method, MethodUnavailable, register_method
+from .ours import _observations
 
 RELEASED_MODEL = "npbrdf"
-
-
-def _observations(table: MerlTable):
-    path = table.meta.get("path")
-    if table.meta.get("source") == "rgl" and path:
-        from ..formats.rgl import RglBsdf
-
-        return RglBsdf.from_file(path).observations()
-    return table.to_observations()
 
 
 class PaperNpMethod(Method):

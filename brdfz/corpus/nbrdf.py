@@ -23,16 +23,9 @@ DEFAULT_LOCATIONS = ("../shared/data/nbrdf/merl_nbrdf_shared.npz",)
 
 
 def find_nbrdf(path: str | None = None) -> str | None:
-    candidates = [path] if path else []
-    if os.environ.get(NBRDF_ENV):
-        candidates.append(os.environ[NBRDF_ENV])
-    repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    for rel in DEFAULT_LOCATIONS:
-        candidates += [rel, os.path.join(repo, rel)]
-    for c in candidates:
-        if c and os.path.isfile(c):
-            return c
-    return None
+    from .reference import find_data_file
+
+    return find_data_file(path, NBRDF_ENV, DEFAULT_LOCATIONS)
 
 
 class NbrdfFits:

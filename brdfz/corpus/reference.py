@@ -24,18 +24,23 @@ REFERENCE_ENV = "BRDFZ_REFERENCE"
 DEFAULT_LOCATIONS = ("../shared/data/npbrdf/npbrdf_reference.npz",)
 
 
-def find_reference(path: str | None = None) -> str | None:
-    """The reference npz: explicit path, $BRDFZ_REFERENCE, or ../shared relative to cwd/repo."""
+def find_data_file(path: str | None, env: str, locations) -> str | None:
+    """A data file: an explicit path, $ENV, or one of ``locations`` relative to cwd or the repository."""
     candidates = [path] if path else []
-    if os.environ.get(REFERENCE_ENV):
-        candidates.append(os.environ[REFERENCE_ENV])
+    if os.environ.get(env):
+        candidates.append(os.environ[env])
     repo = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    for rel in DEFAULT_LOCATIONS:
+    for rel in locations:
         candidates += [rel, os.path.join(repo, rel)]
     for c in candidates:
         if c and os.path.isfile(c):
             return c
     return None
+
+
+def find_reference(path: str | None = None) -> str | None:
+    """The reference npz: explicit path, $BRDFZ_REFERENCE, or ../shared relative to cwd/repo."""
+    return find_data_file(path, REFERENCE_ENV, DEFAULT_LOCATIONS)
 
 
 def is_epfl(name: str) -> bool:
