@@ -14,12 +14,18 @@ from .runtime.model import NPRuntime, observation_arrays
 from .runtime.refine import OBJECTIVES, RefineSettings
 
 
+MAINNET_REFINE = RefineSettings(iterations=8, points=4096)
+
+
 @dataclass
 class EncodeSettings:
     mode: str = "latent"  # "latent" | "mainnet"
     refine: bool = True
-    refine_iterations: int = RefineSettings.iterations
-    refine_points: int = RefineSettings.points
+    # None: the mode's own. Latent mode: 4 render-space iterations. Mainnet mode: 8 mapped-domain
+    # iterations on 4,096 observations, the starting latent its entries have always had (so mainnet
+    # entries are byte-identical to those of 2026-12-15).
+    refine_iterations: int | None = None
+    refine_points: int | None = None
     # None: "render" in latent mode (the stored latent is judged by renders), "mapped" in mainnet
     # mode, where z only starts a fine-tuning on the plain mapped-domain error.
     refine_objective: str | None = None
@@ -32,6 +38,18 @@ class EncodeSettings:
     finetune_steps: int = 1000
 
     @property
+    def iterations(self) -> int:
+        if self.refine_iterations is not None:
+            return self.refine_iterations
+        return MAINNET_REFINE.iterations if self.mode == "mainnet" else RefineSettings.iterations
+
+    @property
+    def points(self) -> int:
+        if self.refine_points is not None:
+            return self.refine_points
+        return MAINNET_REFINE.points if self.mode == "mainnet" else RefineSettings.points
+
+    @property
     def objective(self) -> str:
         if self.refine_objective is not None:
             return self.refine_objective
@@ -40,9 +58,9 @@ class EncodeSettings:
     def to_dict(self) -> dict:
         d = {"mode": self.mode, "refine": self.refine, "seed": self.seed}
         if self.refine:
-            d.update(refine_iterations=self.refine_iterations, refine_objective=self.objective)
+            d.update(refine_iterations=self.iterations, refine_objective=self.objective)
             if self.objective == "mapped":
-                d["refine_points"] = self.refine_points
+                d["refine_points"] = self.points
         if self.mode == "latent":
             d["correction"] = self.correction
         if self.fraction < 1:
@@ -81,7 +99,7 @@ def choose_latent(runtime: NPRuntime, obs: Observations, mu, logvar, settings: E
     from .runtime.guard import CHECK, FIT, GenericRenders
     from .runtime.refine import PointDecoder, fit_correction, refine_render
 
-    rs = RefineSettings(iterations=settings.refine_iterations, points=settings.refine_points, seed=settings.seed)
+    rs = RefineSettings(iterations=settings.iterations, points=settings.points, seed=settings.seed)
     t = time.perf_counter()
     fit, check = GenericRenders(obs, FIT), GenericRenders(obs, CHECK)
     fit_dec = PointDecoder(runtime, *fit.angles, mean_cos_input=mean_cos_input)
@@ -155,7 +173,7 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         if settings.refine:
             t1 = time.perf_counter()
             xm, ym = runtime.encoder_inputs(obs, settings.seed)
-            rs = RefineSettings(settings.refine_iterations, settings.refine_points, seed=settings.seed)
+            rs = RefineSettings(settings.iterations, settings.points, seed=settings.seed)
             z, _ = refine_mapped(runtime, xm, ym, mu, logvar, rs)
             seconds["refine"] = time.perf_counter() - t1
         t2 = time.perf_counter()

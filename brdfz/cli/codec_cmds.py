@@ -30,8 +30,8 @@ def _default_output(path: str, new_ext: str) -> str:
               help="latent: 7 floats decoded by the shared model; mainnet: a standalone small network.")
 @click.option("--refine/--no-refine", default=True, show_default=True,
               help="Refine the encoder's latent on the input's own observations.")
-@click.option("--iterations", type=click.IntRange(1, 100), default=4, show_default=True,
-              help="Refinement iterations (Levenberg-Marquardt).")
+@click.option("--iterations", type=click.IntRange(1, 100), default=None,
+              help="Refinement iterations (Levenberg-Marquardt; default 4 in latent mode, 8 in mainnet mode).")
 @click.option("--refine-objective", type=click.Choice(["render", "mapped"]), default=None,
               help="What refinement minimizes: render = image error of small renders under generated "
                    "environments (latent default; kept only if it renders better), mapped = the "
