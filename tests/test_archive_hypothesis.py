@@ -598,3 +598,14 @@ def test_every_bit_flip_in_payload_is_a_checksum_error():
             # inside an entry, a flip is a checksum error unless it hits a length field
             if not isinstance(info.value, ChecksumError):
                 assert type(info.value).__name__ in {"TruncatedError", "LimitError", "InvalidFieldError"}
+
+
+def test_a_1_0_archive_naming_one_model_twice_reads_with_one_name_and_rewrites_stably():
+    """1.0 names the model in every entry; 2.0 once. Found by the structural fuzz test (a flipped name byte)."""
+    from brdfz.archive.codec import encode_archive_v1
+
+    h = hashlib.sha256(b"one model").digest()
+    v1 = encode_archive_v1([LatentEntry("a", [0.5, 1.0], h, "np-a"), LatentEntry("b", [1.5, 2.0], h, "np-b")])
+    arc = Archive.from_bytes(v1)
+    assert [e.model_name for e in arc.entries] == ["np-a", "np-a"]
+    assert Archive.from_bytes(arc.to_bytes()) == arc

@@ -40,7 +40,7 @@ class Archive:
     def from_bytes(cls, data, path: str = "<bytes>") -> "Archive":
         d = decode_archive(data, path=path)
         arc = cls.__new__(cls)
-        arc.entries = d.entries
+        arc.entries = _one_name_per_model(d.entries)
         arc.version = d.version
         arc.sizes = d.sizes
         arc.header_size = d.header_size
@@ -173,3 +173,22 @@ def write_archive(archive: Archive, path: str, force: bool = False) -> None:
             f.write(data)
     except OSError as e:
         raise BrdfzError(f"cannot write: {e.strerror or e}", path) from None
+
+
+def _one_name_per_model(entries):
+    """Latent entries of one model ID carry one model name: the first non-empty one among them.
+
+    Format 2.0 names each model once (its model table); a 1.x file names the model in every entry
+    and may disagree with itself (names are for people, the ID identifies the model). Reading both
+    the same way keeps a 1.x archive stable when it is rewritten as 2.0 (``brdfz add``/``rm``).
+    """
+    from .entries import LatentEntry
+
+    names: dict = {}
+    for e in entries:
+        if isinstance(e, LatentEntry) and e.model_name:
+            names.setdefault(e.model_id, e.model_name)
+    for e in entries:
+        if isinstance(e, LatentEntry) and e.model_id in names:
+            e.model_name = names[e.model_id]
+    return entries
