@@ -13,7 +13,6 @@ import pytest
 
 pytest.importorskip("onnx")
 
-from brdfz.cli.main import cli  # noqa: E402
 from brdfz.model.import_npbrdf import convert  # noqa: E402
 from brdfz.runtime.model import PACKAGE_MODELS, NPRuntime  # noqa: E402
 from brdfz.runtime.session import make_session  # noqa: E402
@@ -155,4 +154,3 @@ def test_import_model_cli(tmp_path, reference_npz):
     r = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "import-model", str(tmp_path / "nope.npz"), "-o",
                         str(tmp_path / "x")], capture_output=True, text=True)
     assert r.returncode == 1 and "nope.npz" in r.stderr and "Traceback" not in r.stderr
-    assert cli is not None

@@ -148,6 +148,21 @@ class Decoded:
     header_size: int = L.FILE_HEADER_SIZE  # bytes of the file header (2.0: model table, metadata block)
 
 
+def read_entry_name(mv, p: int, nlen: int, where: str, names: set) -> str:
+    """The entry name at ``mv[p:p + nlen]``: valid UTF-8, allowed characters, unique in ``names`` (added)."""
+    try:
+        name = bytes(mv[p:p + nlen]).decode("utf-8")
+    except UnicodeDecodeError:
+        raise InvalidFieldError(f"{where}: invalid entry name: not valid UTF-8", offset=p) from None
+    why = name_problem(name)
+    if why:
+        raise InvalidFieldError(f"{where}: invalid entry name {name!r}: {why}", offset=p)
+    if name in names:
+        raise InvalidFieldError(f"{where}: duplicate entry name {name!r}", offset=p)
+    names.add(name)
+    return name
+
+
 def decode_archive(data, path: str = "<bytes>") -> Decoded:
     try:
         return _decode(memoryview(data).cast("B"), path)
@@ -219,17 +234,7 @@ def _decode(mv: memoryview, path: str) -> Decoded:
         if eflags & L.ENTRY_FLAGS_RESERVED:
             raise ReservedBitError(f"{where}: reserved bit set in the entry flags (0x{eflags:02x})", offset=pos + 1)
         p = pos + L.ENTRY_HEADER_SIZE
-        raw_name = bytes(mv[p:p + nlen])
-        try:
-            name = raw_name.decode("utf-8")
-        except UnicodeDecodeError:
-            raise InvalidFieldError(f"{where}: invalid entry name: not valid UTF-8", offset=p) from None
-        why = name_problem(name)
-        if why:
-            raise InvalidFieldError(f"{where}: invalid entry name {name!r}: {why}", offset=p)
-        if name in names:
-            raise InvalidFieldError(f"{where}: duplicate entry name {name!r}", offset=p)
-        names.add(name)
+        name = read_entry_name(mv, p, nlen, where, names)
         p += nlen
         rec = _Record(i, pos, kind, eflags, name, mv[p:p + mlen], mv[p + mlen:end])
         rec.meta_of = _metadata_plan(rec)

@@ -16,7 +16,7 @@ import zlib
 import numpy as np
 
 from . import layout as L
-from .codec import Decoded, _encode_body, _Record, decoded_size, plan_body
+from .codec import Decoded, _encode_body, _Record, decoded_size, plan_body, read_entry_name
 from .compact import decode_compact, encode_compact, is_compact
 from .entries import CORRECTION_SIZES, LatentEntry, ModelEntry, UnknownEntry, name_problem, text_problem
 from .errors import (
@@ -230,17 +230,7 @@ def decode_v2(mv: memoryview) -> Decoded:
             raise ChecksumError(f"{where}: entry checksum mismatch (corrupt file)", offset=end)
         if eflags & L.V2_ENTRY_FLAGS_RESERVED:
             raise ReservedBitError(f"{where}: reserved bit set in the entry flags (0x{eflags:02x})", offset=pos + 1)
-        raw_name = bytes(mv[p:p + nlen])
-        try:
-            name = raw_name.decode("utf-8")
-        except UnicodeDecodeError:
-            raise InvalidFieldError(f"{where}: invalid entry name: not valid UTF-8", offset=p) from None
-        why = name_problem(name)
-        if why:
-            raise InvalidFieldError(f"{where}: invalid entry name {name!r}: {why}", offset=p)
-        if name in names:
-            raise InvalidFieldError(f"{where}: duplicate entry name {name!r}", offset=p)
-        names.add(name)
+        name = read_entry_name(mv, p, nlen, where, names)
         p += nlen
         rec = _Record(i, pos, kind, eflags, name, mv[p:p + clen], mv[p + clen:end])
         compact, is_json = eflags & L.V2_FLAG_COMPACT_METADATA, eflags & L.V2_FLAG_JSON_METADATA

@@ -234,7 +234,6 @@ class NPRuntime:
             mask = merl_geometric_mask()
             th, td, pd = (g[mask] for g in merl_grid_angles())
             rgb = None
-        ok = None
         if th.size > FULL_GRID_ENCODER_POINTS and self.conventions.encoder_input == "full-grid":
             rng = np.random.default_rng(seed)
             keep = np.sort(rng.choice(th.size, FULL_GRID_ENCODER_POINTS, replace=False))
