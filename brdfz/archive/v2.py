@@ -18,7 +18,7 @@ import numpy as np
 from . import layout as L
 from .codec import Decoded, _encode_body, _Record, decoded_size, plan_body, read_entry_name
 from .compact import decode_compact, encode_compact, is_compact
-from .entries import CORRECTION_SIZES, LatentEntry, ModelEntry, UnknownEntry, name_problem, text_problem
+from .entries import CORRECTION_SIZES, LatentEntry, ModelEntry, UnknownEntry, text_problem
 from .errors import (
     ChecksumError, InvalidEntryError, InvalidFieldError, LimitError, MetadataError, ReservedBitError,
     TrailingDataError, TruncatedError,
