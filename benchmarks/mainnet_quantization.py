@@ -13,8 +13,13 @@ and hyperNet start, fine-tuned with the last steps through the storage rounding
 
 - ``float16``: every tensor float16 (4,518 payload bytes for 4-16-32-32-16-3);
 - ``int8``: every tensor int8, one float32 scale per tensor (2,299 bytes);
-- ``mixed``: the first layer float16, the other weights int8 with one float32 scale per tensor, all
-  biases float16 (2,438 bytes).
+- ``mixed``: the first and the last layer float16, the matrices between them int8 with a float16
+  scale per column, all biases float16 (2,630 bytes);
+- ``mixed8``: the first layer float16, every other matrix int8 with a float16 scale per column,
+  the hidden biases int8 with one float16 scale each, the output bias float16 (2,514 bytes).
+
+The quantized variants continue the float16 fit through their rounding and keep the checkpoint
+that renders best under the generated FIT and CHECK environments (``brdfz.runtime.mainnet.quantized``).
 
 Writes ``<stem>.json`` / ``<stem>.md`` (the bench report and a side-by-side table: bytes, PSNR per
 environment, loss against float16 per material) and ``<stem>/<variant>.brdfz`` (every entry made,
@@ -44,7 +49,7 @@ from brdfz.bench.report import markdown, to_json, write_text  # noqa: E402
 from brdfz.bench.runner import BenchOptions, Material, run_bench  # noqa: E402
 from brdfz.corpus.cache import cache_dir  # noqa: E402
 
-VARIANTS = ("float16", "int8", "mixed")
+VARIANTS = ("float16", "int8", "mixed", "mixed8")
 ENTRIES: dict = {v: [] for v in VARIANTS}
 
 

@@ -180,9 +180,13 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         dense = None
         if obs.interpolant is not None:  # e.g. an RGL file: its own interpolation covers grazing angles
             dense = interpolant_points(obs.interpolant, INTERPOLANT_POINTS, settings.seed)
+        from .runtime.mainnet.quantization import QUANTIZED_DTYPES
+        from .runtime.mainnet.quantized import render_score
+
         layers, info = mainnet_from_latent(
             runtime, z, x, y, settings, dense=dense,
-            teacher=lambda xp: runtime.decode_at_mainnet_features(xp, z, mean_cos_input))
+            teacher=lambda xp: runtime.decode_at_mainnet_features(xp, z, mean_cos_input),
+            score=render_score(obs) if settings.mainnet_dtype in QUANTIZED_DTYPES else None)
         seconds["mainnet"] = time.perf_counter() - t2
         metadata["errors"].update(info)
         # A mainnet entry is meant to be tiny: keep only what identifies how it was made.

@@ -102,7 +102,7 @@ def latents(draw):
 def mainnets(draw):
     hidden = draw(st.lists(st.integers(1, 12), max_size=4))
     widths = (4, *hidden, 3)
-    dtype = draw(st.sampled_from(["float32", "float16", "int8", "mixed"]))
+    dtype = draw(st.sampled_from(["float32", "float16", "int8", "mixed", "mixed8"]))
     seed = draw(st.integers(0, 2 ** 32 - 1))
     rng = np.random.default_rng(seed)
     style = draw(st.sampled_from(["normal", "zeros", "tiny", "wide", "big"]))
@@ -116,7 +116,7 @@ def mainnets(draw):
         elif style == "wide":
             W = W * 10.0 ** rng.integers(-20, 4, size=W.shape)
         elif style == "big":
-            W = W * (1e4 if dtype in ("float16", "mixed") else 1e30)
+            W = W * (1e4 if dtype in ("float16", "mixed", "mixed8") else 1e30)
         layers.append((W.astype(np.float32), bias.astype(np.float32)))
     return MainnetEntry(draw(names), layers, dtype, draw(metadata))
 

@@ -141,17 +141,48 @@ def test_mixed_mainnet_dtype_layout_and_round_trip():
         encode_archive_v1([e])
 
 
-def test_mixed_qat_rounding_is_the_stored_rounding():
+def test_mixed8_mainnet_dtype_layout_and_round_trip():
+    widths = (4, 16, 32, 32, 16, 3)
+    layers = random_layers(widths, seed=8)
+    raw = encode_weights(layers, "mixed8")
+    # layer 1 float16 (80 parameters); W2-W5 int8 (2,096) with 83 float16 column scales; b2-b4
+    # int8 (80) with one float16 scale each (3); b5 float16 (3)
+    assert len(raw) == payload_size(widths, "mixed8") == 2 * 80 + 2096 + 2 * 83 + 80 + 2 * 3 + 2 * 3 == 2514
+    back = decode_weights(raw, widths, "mixed8")
+    assert np.array_equal(back[0][0], layers[0][0].astype(np.float16).astype(np.float32))
+    assert np.array_equal(back[0][1], layers[0][1].astype(np.float16).astype(np.float32))
+    assert np.array_equal(back[4][1], layers[4][1].astype(np.float16).astype(np.float32))
+    for (W, b), (W2, b2) in zip(layers[1:], back[1:]):
+        col = np.max(np.abs(W), axis=0)
+        assert np.all(np.max(np.abs(W - W2), axis=0) <= col / 254 * 1.002)
+    for (_, b), (_, b2) in zip(layers[1:4], back[1:4]):
+        assert np.max(np.abs(b - b2)) <= np.max(np.abs(b)) / 254 * 1.002  # per-tensor int8 bias
+        assert not np.array_equal(b2, b.astype(np.float16).astype(np.float32))
+    assert encode_weights(back, "mixed8") == raw  # canonical float16 scales: re-encoding is exact
+    at = 2 * 80 + 2 * 32 + 16 * 32  # b2: one float16 scale, then 32 int8 values
+    scale = np.frombuffer(raw, "<f2", 1, at).astype(np.float32)[0]
+    q = np.frombuffer(raw, np.int8, 32, at + 2)
+    assert np.array_equal(back[1][1], scale * q.astype(np.float32)) and np.abs(q).max() == 127
+    e = MainnetEntry("n", layers, "mixed8")
+    data = Archive([e]).to_bytes()
+    assert Archive.from_bytes(data)["n"] == e and Archive.from_bytes(data).to_bytes() == data
+    with pytest.raises(InvalidEntryError, match="1.0 has no mainnet dtype mixed8"):
+        encode_archive_v1([e])
+
+
+@pytest.mark.parametrize("dtype", ["mixed", "mixed8", "int8", "float16"])
+def test_qat_rounding_is_the_stored_rounding(dtype):
     torch = pytest.importorskip("torch")
     from brdfz.runtime.mainnet import qat_round, qat_round_torch, quantize_layers
 
     for seed in range(3):
         layers = random_layers(seed=seed)
-        stored = quantize_layers(layers, "mixed")
+        stored = quantize_layers(layers, dtype)
         for i, ((W, b), (Ws, bs)) in enumerate(zip(layers, stored)):
-            assert np.array_equal(qat_round(W, "mixed", True, i, 5), Ws)
-            assert np.array_equal(qat_round_torch(torch.tensor(W), "mixed", True, i, 5).numpy(), Ws)
-            assert np.array_equal(qat_round(b, "mixed", False, i, 5), bs)
+            assert np.array_equal(qat_round(W, dtype, True, i, 5), Ws)
+            assert np.array_equal(qat_round_torch(torch.tensor(W), dtype, True, i, 5).numpy(), Ws)
+            assert np.array_equal(qat_round(b, dtype, False, i, 5), bs)
+            assert np.array_equal(qat_round_torch(torch.tensor(b), dtype, False, i, 5).numpy(), bs)
 
 
 # ------------------------------------------------------------------------------ metadata

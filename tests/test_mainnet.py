@@ -192,6 +192,40 @@ class _Settings:
     finetune_steps, mainnet_dtype, seed = 40, "float16", 0
 
 
+@pytest.mark.parametrize("backend", ["numpy", "torch"])
+def test_quantized_continuation_keeps_the_best_rendering_checkpoint(monkeypatch, backend):
+    """The continuation offers the plain rounding of the float16 fit and every checkpoint, each
+    exactly as the archive stores it, and keeps the one the score rates best (deterministically)."""
+    from brdfz.runtime.mainnet import quantized as Q
+
+    if backend == "torch":
+        pytest.importorskip("torch")
+    else:
+        monkeypatch.setenv("BRDFZ_NO_TORCH", "1")
+    monkeypatch.setattr(Q, "QAT_STEPS", 40)
+    monkeypatch.setattr(Q, "CHECKPOINT_EVERY", 10)
+    x, y = analytic_points("ggx-gold", 6000, seed=4)
+    start, _ = M.finetune_layers(M.init_layers(seed=1, y_mean=y.mean(0)), x, y, 150, batch=2048, qat_dtype="float16")
+    w = np.ones(x.shape[0], np.float32)
+    seen = []
+
+    def score(layers):
+        seen.append(layers)
+        return -M.mapped_rmse(layers, x, y)
+
+    best, index = Q.quantized_continuation(start, x, y, w, "mixed8", 0, score)
+    assert len(seen) == 1 + 2 * 4  # plain rounding + 4 checkpoints of each of the 2 runs
+    for c in seen:
+        for (W, b), (W2, b2) in zip(c, M.quantize_layers(c, "mixed8")):
+            assert np.array_equal(W, W2) and np.array_equal(b, b2)
+    scores = [score(c) for c in seen[:9]]
+    assert index == int(np.argmax(scores)) and best is seen[index]
+    # training through the rounding beats rounding the float16 fit after the fact
+    assert index > 0 and M.mapped_rmse(best, x, y) < 0.9 * M.mapped_rmse(seen[0], x, y)
+    again, index2 = Q.quantized_continuation(start, x, y, w, "mixed8", 0, lambda L: -M.mapped_rmse(L, x, y))
+    assert index2 == index and M.flatten_layers(again).tobytes() == M.flatten_layers(best).tobytes()
+
+
 def test_unusable_hypernet_output_falls_back_to_a_generic_start(monkeypatch):
     x, y = analytic_points("ggx-gold", 4000, seed=2)
     wild = [(W * 1e6, b * 1e6) for W, b in random_layers(M.DEFAULT_WIDTHS, 6)]  # float16 overflows

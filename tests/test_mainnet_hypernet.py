@@ -163,7 +163,7 @@ def test_encode_and_decode_a_mainnet_entry(tiny):
 
     rt = NPRuntime(tiny["folder"])
     o = observations("beckmann-gray-rough", 6000, seed=7)
-    for dtype, limit in (("float16", 4608), ("int8", 2700)):
+    for dtype, limit in (("float16", 4608), ("int8", 2700), ("mixed8", 2600)):
         res = encode_observations(o, rt, EncodeSettings(mode="mainnet", refine=False, finetune_steps=20,
                                                         mainnet_dtype=dtype))
         e = res.entry

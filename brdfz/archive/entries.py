@@ -15,7 +15,8 @@ import numpy as np
 from . import layout as L
 from .errors import InvalidEntryError
 from .mainnet import (
-    decode_weights, encode_weights, mixed_float16_layer, param_count, quantize_int8, quantize_int8_columns,
+    F16, I8_COLUMNS, MIXED_DTYPES, decode_weights, encode_weights, mixed_tensor_kinds, param_count, quantize_int8,
+    quantize_int8_columns,
 )
 from .metadata import SchemaViolation, encode_metadata
 
@@ -274,17 +275,23 @@ class MainnetEntry(_Entry):
     @property
     def quantized(self) -> list[dict]:
         """Per tensor, in storage order: {"tensor": "W1"|"b1"|..., "shape", "values" (stored dtype),
-        "scale" (int8: one float32 per tensor; the int8 matrices of mixed: float16 per column)}."""
+        "scale" (int8: one float32 per tensor; the int8 tensors of mixed and mixed8: float16, per column
+        of a matrix or one for a bias)}."""
         out = []
         for i, (W, b) in enumerate(self.stored_layers()):
             for label, t in ((f"W{i + 1}", W), (f"b{i + 1}", b)):
                 item = {"tensor": label, "shape": t.shape}
                 if self.dtype == "int8":
                     item["scale"], item["values"] = quantize_int8(t)
-                elif self.dtype == "mixed" and t.ndim == 2 and not mixed_float16_layer(i, len(self.widths) - 1):
-                    item["scale"], item["values"] = quantize_int8_columns(t)
-                elif self.dtype == "mixed":
-                    item["values"] = t.astype("float16")
+                elif self.dtype in MIXED_DTYPES:
+                    kind = mixed_tensor_kinds(self.dtype, i, len(self.widths) - 1)[t.ndim == 1]
+                    if kind == F16:
+                        item["values"] = t.astype("float16")
+                    elif kind == I8_COLUMNS:
+                        item["scale"], item["values"] = quantize_int8_columns(t)
+                    else:
+                        scale, q = quantize_int8_columns(t.reshape(-1, 1))
+                        item["scale"], item["values"] = scale[0], q.reshape(t.shape)
                 else:
                     item["values"] = t.astype(self.dtype)
                 out.append(item)

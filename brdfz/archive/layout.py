@@ -54,10 +54,10 @@ KIND_NAMES = {KIND_LATENT: "latent", KIND_MAINNET: "mainnet", KIND_MODEL: "model
 # --- Kind bodies -------------------------------------------------------------------------------
 LATENT_FIXED_SIZE = 34  # dim 1, model name length 1, sha256 32
 MAINNET_ARCH_V1 = 1
-DTYPE_CODES = {"float32": 1, "float16": 2, "int8": 3, "mixed": 4}  # mixed: format 2.0
+DTYPE_CODES = {"float32": 1, "float16": 2, "int8": 3, "mixed": 4, "mixed8": 5}  # mixed, mixed8: format 2.0
 DTYPE_NAMES = {v: k for k, v in DTYPE_CODES.items()}
 V1_DTYPE_CODES = (1, 2, 3)  # a 1.x file may hold only these
-DTYPE_SIZES = {"float32": 4, "float16": 2, "int8": 1, "mixed": 1}  # bytes per weight
+DTYPE_SIZES = {"float32": 4, "float16": 2, "int8": 1, "mixed": 1, "mixed8": 1}  # bytes per weight
 MODEL_FORMAT_ONNX = 1
 MODEL_FIXED_SIZE = 33  # format 1, sha256 32
 

@@ -160,15 +160,11 @@ def encode_weights(layers, dtype: str) -> bytes:
         pairs = [quantize_int8(t) for t in tensors]
         scales = np.array([s for s, _ in pairs], dtype="<f4").tobytes()
         return scales + b"".join(np.ascontiguousarray(q, dtype=np.int8).tobytes() for _, q in pairs)
-    if dtype == "mixed":
+    if dtype in MIXED_DTYPES:
         out, n = [], len(tensors) // 2
-        for i, (W, b) in enumerate(zip(tensors[0::2], tensors[1::2])):
-            if mixed_float16_layer(i, n):
-                out.append(_float16_bytes([W, b]))
-            else:
-                scales, q = quantize_int8_columns(W)
-                out += [scales.astype("<f2").tobytes(), np.ascontiguousarray(q, np.int8).tobytes(),
-                        _float16_bytes([b])]
+        for i, pair in enumerate(zip(tensors[0::2], tensors[1::2])):
+            for t, kind in zip(pair, mixed_tensor_kinds(dtype, i, n)):
+                out.append(_mixed_tensor_bytes(t, kind))
         return b"".join(out)
     raise ValueError(f"unknown mainnet dtype {dtype!r}")
 
@@ -224,19 +220,56 @@ def quantize_int8_columns(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 
+# --- the mixed dtypes: each tensor float16 or int8 (a float16 scale per column or per tensor) ---
+
+F16, I8_COLUMNS, I8_TENSOR = "float16", "int8 per column", "int8 per tensor"
+MIXED_DTYPES = ("mixed", "mixed8")
+
+
+def mixed_tensor_kinds(dtype: str, i: int, n_layers: int) -> tuple[str, str]:
+    """How layer ``i`` (0-based) of ``n_layers`` stores (W, b) in a mixed dtype (spec 7.2).
+
+    mixed (Dtype 4): the first and the last layer float16, the matrices between them int8 per
+    column, every bias float16. mixed8 (Dtype 5): the first layer float16 (int8 on the angle
+    features cost 2-6 dB on metals after quantization-aware fine-tuning), every other matrix int8
+    per column, the hidden biases int8 per tensor, the output bias float16.
+    """
+    if dtype == "mixed":
+        return (F16, F16) if i == 0 or i == n_layers - 1 else (I8_COLUMNS, F16)
+    if dtype == "mixed8":
+        if i == 0:
+            return F16, F16
+        return (I8_COLUMNS, F16) if i == n_layers - 1 else (I8_COLUMNS, I8_TENSOR)
+    raise ValueError(f"{dtype!r} is not a mixed mainnet dtype")
+
+
 def mixed_float16_layer(i: int, n_layers: int) -> bool:
     """Dtype "mixed": layer ``i`` (0-based) of ``n_layers`` is float16 (the first and the last)."""
-    return i == 0 or i == n_layers - 1
+    return mixed_tensor_kinds("mixed", i, n_layers)[0] == F16
+
+
+def _mixed_tensor_bytes(t: np.ndarray, kind: str) -> bytes:
+    if kind == F16:
+        return _float16_bytes([t])
+    scales, q = quantize_int8_columns(t if kind == I8_COLUMNS else t.reshape(-1, 1))
+    return scales.astype("<f2").tobytes() + np.ascontiguousarray(q, np.int8).tobytes()
+
+
+def _mixed_tensor_size(shape, kind: str) -> int:
+    n = int(np.prod(shape))
+    if kind == F16:
+        return 2 * n
+    return n + (2 * int(shape[1]) if kind == I8_COLUMNS else 2)
 
 
 def payload_size(widths, dtype: str) -> int:
     from .layout import DTYPE_SIZES
 
     n_layers = len(widths) - 1
-    if dtype == "mixed":  # first and last layer float16; between: float16 column scales, int8 W, float16 b
-        return sum(2 * int(a) * int(b) + 2 * int(b) if mixed_float16_layer(i, n_layers)
-                   else 2 * int(b) + int(a) * int(b) + 2 * int(b)
-                   for i, (a, b) in enumerate(zip(widths[:-1], widths[1:])))
+    if dtype in MIXED_DTYPES:
+        return sum(_mixed_tensor_size(shape, kind)
+                   for i, (a, b) in enumerate(zip(widths[:-1], widths[1:]))
+                   for shape, kind in zip(((int(a), int(b)), (int(b),)), mixed_tensor_kinds(dtype, i, n_layers)))
     return param_count(widths) * DTYPE_SIZES[dtype] + (8 * n_layers if dtype == "int8" else 0)
 
 
@@ -262,32 +295,12 @@ def decode_weights(payload: bytes, widths, dtype: str) -> list[tuple[np.ndarray,
                 raise ValueError("int8 value -128 is reserved")
             out.append(dequantize_int8(s, q).reshape(shape))
             pos += n
-    elif dtype == "mixed":
+    elif dtype in MIXED_DTYPES:
         n_layers = len(widths) - 1
         for i, (a, b) in enumerate(zip(widths[:-1], widths[1:])):
-            if mixed_float16_layer(i, n_layers):
-                W = np.frombuffer(payload, dtype="<f2", count=a * b, offset=pos).astype(np.float32)
-                pos += 2 * a * b
-                if not np.all(np.isfinite(W)):
-                    raise ValueError("a float16 weight is NaN or infinite")
-                out.append(W.reshape(a, b))
-            else:
-                scales = np.frombuffer(payload, dtype="<f2", count=b, offset=pos).astype(np.float32)
-                pos += 2 * b
-                if not np.all(np.isfinite(scales)):
-                    raise ValueError("an int8 scale is NaN or infinite")
-                if np.any(np.signbit(scales)):
-                    raise ValueError("an int8 scale is negative")
-                q = np.frombuffer(payload, dtype=np.int8, count=a * b, offset=pos).reshape(a, b)
-                pos += a * b
-                if np.any(q == -128):
-                    raise ValueError("int8 value -128 is reserved")
-                out.append((scales[None, :] * q.astype(np.float32)).astype(np.float32))
-            bias = np.frombuffer(payload, dtype="<f2", count=b, offset=pos).astype(np.float32)
-            pos += 2 * b
-            if not np.all(np.isfinite(bias)):
-                raise ValueError("a float16 bias is NaN or infinite")
-            out.append(bias)
+            for shape, kind in zip(((a, b), (b,)), mixed_tensor_kinds(dtype, i, n_layers)):
+                t, pos = _read_mixed_tensor(payload, pos, shape, kind)
+                out.append(t)
     else:
         code = "<f4" if dtype == "float32" else "<f2"
         size = 4 if dtype == "float32" else 2
@@ -299,3 +312,24 @@ def decode_weights(payload: bytes, widths, dtype: str) -> list[tuple[np.ndarray,
             out.append(t.reshape(shape))
             pos += n * size
     return [(out[2 * i], out[2 * i + 1]) for i in range(len(out) // 2)]
+
+
+def _read_mixed_tensor(payload: bytes, pos: int, shape, kind: str) -> tuple[np.ndarray, int]:
+    n = int(np.prod(shape))
+    label = "weight" if len(shape) == 2 else "bias"
+    if kind == F16:
+        t = np.frombuffer(payload, dtype="<f2", count=n, offset=pos).astype(np.float32)
+        if not np.all(np.isfinite(t)):
+            raise ValueError(f"a float16 {label} is NaN or infinite")
+        return t.reshape(shape), pos + 2 * n
+    cols = int(shape[1]) if kind == I8_COLUMNS else 1
+    scales = np.frombuffer(payload, dtype="<f2", count=cols, offset=pos).astype(np.float32)
+    pos += 2 * cols
+    if not np.all(np.isfinite(scales)):
+        raise ValueError("an int8 scale is NaN or infinite")
+    if np.any(np.signbit(scales)):
+        raise ValueError("an int8 scale is negative")
+    q = np.frombuffer(payload, dtype=np.int8, count=n, offset=pos).reshape(-1, cols)
+    if np.any(q == -128):
+        raise ValueError("int8 value -128 is reserved")
+    return (scales[None, :] * q.astype(np.float32)).astype(np.float32).reshape(shape), pos + n

@@ -51,7 +51,9 @@ def _quantization(dtype: str) -> str:
     return {"float32": "none (IEEE binary32)", "float16": "IEEE binary16 (round to nearest even)",
             "int8": "per-tensor float32 scale, value = scale * q, q in [-127, 127]",
             "mixed": "first and last layer float16; int8 matrices between them, a float16 scale per column; "
-                     "float16 biases"}[dtype]
+                     "float16 biases",
+            "mixed8": "first layer float16; every other matrix int8 with a float16 scale per column, hidden "
+                      "biases int8 with one float16 scale each, output bias float16"}[dtype]
 
 
 def _read(path):

@@ -107,6 +107,10 @@ def golden_v2(add, M):
                                           {"errors": {"mainnet_mapped_rmse": 0.0400390625}})],
         "2.0: a 4-8-6-3 mainNet in dtype 4 (mixed: first and last layer float16, W2 int8 with a float16 "
         "scale per column, float16 biases), compact metadata", version="2.0")
+    add("v2-mainnet-mixed8", [MainnetEntry("gold-metallic-paint", M.golden_layers((4, 8, 6, 3), 1), "mixed8",
+                                           {"errors": {"mainnet_mapped_rmse": 0.0400390625}})],
+        "2.0: a 4-8-6-3 mainNet in dtype 5 (mixed8: first layer float16, W2 and W3 int8 with a float16 "
+        "scale per column, b2 int8 with one float16 scale, b3 float16), compact metadata", version="2.0")
     model = ModelEntry(mname, M.PLACEHOLDER_MODEL, {"source_format": "onnx", "source_file": "np_decoder.onnx"})
     blue = LatentEntry("blue-acrylic", M.Z_BLUE, sha, mname, M.META_BLUE, dtype="float16")
     red = LatentEntry("materials/red", M.Z_RED, sha_x, "another-model-3d-v2", {"source_format": "rgl"})
@@ -305,6 +309,27 @@ def malformed_v2(add, M):
         "2.0: +inf in b1 of a mixed mainNet")
     add("v2-mainnet-mixed-size", mix(good + b"\x00"), "invalid_field", "size mismatch",
         "2.0: a mixed payload one byte longer than the widths need")
+    # -- mainnet dtype 5 (mixed8): W1 b1 float16 (64 + 16 bytes), W2 (6 scales, 48 q), b2 (1 scale,
+    # 6 q), W3 (3 scales, 18 q), b3 float16 (6 values): 178 bytes
+    good8 = encode_weights(M.golden_layers(w, 3), "mixed8")
+    assert len(good8) == 178
+    mix8 = lambda payload: one(record2(2, "m", M.mainnet_body(w, payload, dtype=5)))  # noqa: E731
+    p = bytearray(good8)
+    p[142] = 0x80  # first int8 value of b2
+    add("v2-mainnet-mixed8-bias-minus-128", mix8(bytes(p)), "invalid_field", "int8 value -128 is reserved",
+        "2.0: q = -128 in the int8 bias b2 of a mixed8 mainNet")
+    p = bytearray(good8)
+    p[140:142] = struct.pack("<e", -0.01)
+    add("v2-mainnet-mixed8-bias-negative-scale", mix8(bytes(p)), "invalid_field", "scale is negative",
+        "2.0: a negative scale of the int8 bias b2 of a mixed8 mainNet")
+    p = bytearray(good8)
+    p[148:150] = struct.pack("<e", float("nan"))
+    add("v2-mainnet-mixed8-nan-scale", mix8(bytes(p)), "invalid_field", "scale is NaN or infinite",
+        "2.0: a NaN column scale of W3 (the int8 last layer) of a mixed8 mainNet")
+    add("v2-mainnet-mixed8-size", mix8(good8[:-1]), "invalid_field", "size mismatch",
+        "2.0: a mixed8 payload one byte shorter than the widths need")
+    add("mainnet-dtype-5-in-1.0", M.archive([M.record(2, "m", M.mainnet_body(w, good8, dtype=5))]), "invalid_field",
+        "unknown mainnet dtype code 5", "a 1.x file with Dtype 5 (mixed8 exists from 2.0 on)")
     add("mainnet-dtype-4-in-1.0", M.archive([M.record(2, "m", M.mainnet_body(w, good, dtype=4))]), "invalid_field",
         "unknown mainnet dtype code 4", "a 1.x file with Dtype 4 (mixed exists from 2.0 on)")
     add("version-3.0", archive2([lat], models)[:8] + b"\x03" + archive2([lat], models)[9:], "unsupported_version",

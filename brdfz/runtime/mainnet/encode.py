@@ -22,8 +22,9 @@ import numpy as np
 
 from ...errors import BrdfzError, ModelError
 from .finetune import finetune_layers, mapped_rmse
-from .network import DEFAULT_WIDTHS, flatten_layers, init_layers, mainnet_eval_numpy, unflatten_params, widths_of
-from .quantization import DTYPES, quantize_layers
+from .network import DEFAULT_WIDTHS, init_layers, mainnet_eval_numpy, unflatten_params, widths_of
+from .quantization import DTYPES, QUANTIZED_DTYPES
+from .quantized import mapped_score, quantized_continuation, stored_or_none as _stored_or_none
 from .sampling import uniform_features
 
 FINETUNE_POINTS = 32768  # observations fine-tuned on (fixed random subset)
@@ -87,7 +88,7 @@ def _subset(n: int, k: int, seed: int, salt: int) -> np.ndarray:
     return np.sort(np.random.default_rng([seed, salt]).choice(n, size=k, replace=False))
 
 
-def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None):
+def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, score=None):
     """hyperNet(z) -> fine-tune on the observations (x, y) -> round to ``settings.mainnet_dtype``.
 
     ``dense`` (x, y), when given, are points of the source's own continuous BRDF
@@ -103,6 +104,8 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None):
     when that fits the observations better, e.g. a latent far outside the training distribution).
     ``teacher(x)``: the decoder's mapped values at mainNet features x for this latent (prior points);
     by default ``runtime.decode_mapped(x, z)``, right when the model's features are the mainNet's.
+    ``score(layers)``: how well a candidate quantized network renders (``quantized.render_score``;
+    by default minus its mapped RMSE on the evaluation subset); the int8 dtypes keep the best.
     """
     if teacher is None:
         def teacher(xp):
@@ -124,14 +127,15 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None):
     if dense is not None and len(dense[0]):
         xt = np.concatenate([xt, np.asarray(dense[0], np.float32)])
         yt = np.concatenate([yt, np.asarray(dense[1], np.float32)])
+    score = score or mapped_score(xe, ye)
     layers, info = _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info,
-                             PRIOR_POINTS if xt.shape[0] < FINETUNE_POINTS else 0)
+                             PRIOR_POINTS if xt.shape[0] < FINETUNE_POINTS else 0, score)
     y_known = y if dense is None else np.concatenate([y, np.asarray(dense[1], np.float32)])
     if steps > 0 and _extrapolates_wildly(layers, y_known):
         # Observations that leave parts of the domain uncovered (an RGL file's adaptive pattern)
         # can let the ReLU net grow without bound there; anchor those parts to the decoder.
         layers, info = _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info,
-                                 FALLBACK_PRIOR_POINTS)
+                                 FALLBACK_PRIOR_POINTS, score)
         info["prior_points"] = FALLBACK_PRIOR_POINTS
     return layers, {k: float(f"{v:.5g}") for k, v in info.items() if np.isfinite(v)}
 
@@ -144,7 +148,7 @@ def _extrapolates_wildly(layers, y_obs) -> bool:
     return not np.all(np.isfinite(yg)) or float(yg.max()) > float(np.max(y_obs)) + EXTRAPOLATION_MARGIN
 
 
-def _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_points):
+def _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_points, score):
     info = dict(info)
     wt = np.ones(xt.shape[0], np.float32)
     if steps > 0 and prior_points > 0:
@@ -158,8 +162,15 @@ def _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_poi
     if steps > 0 and _weighted_mse(generic, xt, yt, wt) < _weighted_mse(init, xt, yt, wt):
         start = generic
     info["finetune_from_hypernet"] = int(start is init)
-    tuned, _hist = finetune_layers(start, xt, yt, steps, seed=seed, weights=wt, qat_dtype=dtype)
-    tuned_q = _stored_or_none(tuned, dtype)
+    quantized = dtype in QUANTIZED_DTYPES and steps > 0
+    # The int8 dtypes: the float16 fit first (the float16 entry's network), then a continuation.
+    tuned, _hist = finetune_layers(start, xt, yt, steps, seed=seed, weights=wt,
+                                   qat_dtype="float16" if quantized else dtype)
+    if quantized:
+        tuned = _stored_or_none(tuned, "float16") or tuned
+        tuned_q, info["qat_checkpoint"] = quantized_continuation(tuned, xt, yt, wt, dtype, seed, score)
+    else:
+        tuned_q = _stored_or_none(tuned, dtype)
     err = _rmse_or_inf(tuned_q, xe, ye)
     layers = tuned_q
     if not err <= info["hypernet_mapped_rmse"]:  # never store something worse than the start
@@ -171,16 +182,6 @@ def _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_poi
     # Metadata: finite numbers only, 5 significant digits (the entry stays small; no timings, so
     # that the same input and seed give the same archive bytes).
     return layers, info
-
-
-def _stored_or_none(layers, dtype):
-    """The stored form of ``layers`` in ``dtype``, or None if it cannot be stored (NaN, overflow)."""
-    if not np.all(np.isfinite(flatten_layers(layers))):
-        return None
-    try:
-        return quantize_layers(layers, dtype)
-    except BrdfzError:
-        return None
 
 
 def _rmse_or_inf(layers, x, y) -> float:

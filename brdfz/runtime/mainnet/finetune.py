@@ -32,7 +32,7 @@ ADAM_EPS = 1e-8
 # 30x those of float16 (1/254 of a tensor's or column's largest weight vs 2^-11 relative), so the
 # int8 dtypes get half of the steps to adapt to them.
 QAT_FRACTION = 0.25
-QAT_FRACTIONS = {"float32": 0.0, "float16": QAT_FRACTION, "int8": 0.5, "mixed": 0.5}
+QAT_FRACTIONS = {"float32": 0.0, "float16": QAT_FRACTION, "int8": 0.5, "mixed": 0.5, "mixed8": 0.5}
 
 
 def qat_fraction(dtype: str) -> float:
@@ -100,19 +100,19 @@ def lr_at(step: int, steps: int, lr: float = LR) -> float:
     return lr * (MIN_LR_RATIO + (1 - MIN_LR_RATIO) * 0.5 * (1 + math.cos(math.pi * min(t, 1.0))))
 
 
-def _batches(n: int, steps: int, batch: int, seed: int):
+def _batches(n: int, steps: int, batch: int, seed: int, salt: int = 77):
     """Indices of each step's mini-batch into the fine-tuning subset (both backends use these)."""
-    rng = np.random.default_rng([seed, 77])
+    rng = np.random.default_rng([seed, salt])
     if batch >= n:
         return [None] * steps
     return [rng.integers(0, n, batch) for _ in range(steps)]
 
 
-def _finetune_numpy(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from):
+def _finetune_numpy(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from, salt, checkpoint):
     params = [np.array(t, np.float32) for W, b in layers for t in (W, b)]
     adam = _NumpyAdam(params)
     history = []
-    for step, idx in enumerate(_batches(x.shape[0], steps, batch, seed)):
+    for step, idx in enumerate(_batches(x.shape[0], steps, batch, seed, salt)):
         xb, yb, wb = (x, y, w) if idx is None else (x[idx], y[idx], w[idx])
         pairs = [(params[2 * i], params[2 * i + 1]) for i in range(len(params) // 2)]
         if qat_dtype != "float32" and step >= qat_from:
@@ -121,17 +121,19 @@ def _finetune_numpy(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from
         loss, grads = loss_and_grads(pairs, xb, yb, wb)
         adam.step(params, [t for gw, gb in grads for t in (gw, gb)], lr_at(step, steps, lr))
         history.append(loss)
+        if checkpoint is not None and (step + 1) % checkpoint[0] == 0:
+            checkpoint[1](step + 1, [(params[2 * i].copy(), params[2 * i + 1].copy()) for i in range(len(params) // 2)])
     return [(params[2 * i], params[2 * i + 1]) for i in range(len(params) // 2)], history
 
 
-def _finetune_torch(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from):
+def _finetune_torch(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from, salt, checkpoint):
     import torch
 
     params = [torch.tensor(np.array(t, np.float32), requires_grad=True) for W, b in layers for t in (W, b)]
     opt = torch.optim.Adam(params, lr=lr, betas=ADAM_BETAS, eps=ADAM_EPS)
     xt, yt, wt = torch.from_numpy(x), torch.from_numpy(y), torch.from_numpy(w)
     history = []
-    for step, idx in enumerate(_batches(x.shape[0], steps, batch, seed)):
+    for step, idx in enumerate(_batches(x.shape[0], steps, batch, seed, salt)):
         if idx is None:
             xb, yb, wb = xt, yt, wt
         else:
@@ -153,19 +155,23 @@ def _finetune_torch(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from
         loss.backward()
         opt.step()
         history.append(float(loss.detach()))
+        if checkpoint is not None and (step + 1) % checkpoint[0] == 0:
+            now = [p.detach().numpy().copy() for p in params]
+            checkpoint[1](step + 1, [(now[2 * i], now[2 * i + 1]) for i in range(len(now) // 2)])
     out = [p.detach().numpy().copy() for p in params]
     return [(out[2 * i], out[2 * i + 1]) for i in range(len(out) // 2)], history
 
 
 def finetune_layers(layers, x, y, steps: int, seed: int = 0, weights=None, lr: float = LR,
                     batch: int = BATCH, qat_dtype: str = "float32", backend: str = "auto",
-                    qat_fraction_: float | None = None):
+                    qat_fraction_: float | None = None, salt: int = 77, checkpoint=None):
     """Fine-tune a mainNet on (x, y) with Adam; returns (float32 layers, loss per step).
 
     ``weights`` (N,) default to 1 (plain mapped-domain MSE); ``backend`` is "auto" (torch if importable,
     else numpy; BRDFZ_NO_TORCH=1 forces numpy), "torch" or "numpy". The last ``qat_fraction_``
     (default :func:`qat_fraction` of ``qat_dtype``) of the steps train through ``qat_dtype``
-    rounding when it is not float32.
+    rounding when it is not float32. ``salt`` seeds the mini-batch sequence with ``seed``.
+    ``checkpoint`` = (k, fn): fn(step, float32 layers) after every k-th step.
     """
     x = np.ascontiguousarray(x, np.float32)
     y = np.ascontiguousarray(y, np.float32)
@@ -181,7 +187,7 @@ def finetune_layers(layers, x, y, steps: int, seed: int = 0, weights=None, lr: f
     if run is None:
         raise BrdfzError(f"unknown fine-tuning backend {backend!r}")
     with SingleThreaded(backend == "torch"):
-        return run(layers, x, y, w, int(steps), seed, lr, batch, qat_dtype, qat_from)
+        return run(layers, x, y, w, int(steps), seed, lr, batch, qat_dtype, qat_from, salt, checkpoint)
 
 
 def mapped_rmse(layers, x, y) -> float:

@@ -26,10 +26,11 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import BrdfzError
-from ...archive.mainnet import mixed_float16_layer
+from ...archive.mainnet import F16, I8_COLUMNS, MIXED_DTYPES, mixed_tensor_kinds
 from .network import widths_of
 
-DTYPES = ("float32", "float16", "int8", "mixed")
+DTYPES = ("float32", "float16", "int8", "mixed", "mixed8")
+QUANTIZED_DTYPES = ("int8", "mixed", "mixed8")  # fitted by a quantization-aware continuation
 INT8_FLUSH = 2.0 ** -100
 
 
@@ -49,13 +50,21 @@ def quantize_layers(layers, dtype: str) -> list[tuple[np.ndarray, np.ndarray]]:
         raise BrdfzError(f"cannot store the mainNet as {dtype}: {e}") from None
 
 
-def _round_int8(t: np.ndarray, axis) -> np.ndarray:
-    """int8 rounding with the scale max |t| / 127 per tensor (``axis`` None, float32 scale) or per
-    column (``axis`` 0, the scale rounded up to float16 as the mixed dtype stores it)."""
+def _tensor_kind(dtype: str, is_weight: bool, layer: int, n_layers: int) -> str:
+    """float32 | float16 | int8 (per tensor, float32 scale) | I8_COLUMNS | I8_TENSOR (float16 scales)."""
+    if dtype in MIXED_DTYPES:
+        return mixed_tensor_kinds(dtype, layer, n_layers)[0 if is_weight else 1]
+    return dtype
+
+
+def _round_int8(t: np.ndarray, per_column: bool, float16_scale: bool) -> np.ndarray:
+    """int8 rounding with the scale max |t| / 127 per tensor or per column (axis 0), the scale a
+    float32 or rounded up to float16 as the mixed dtypes store it."""
+    axis = 0 if per_column else None
     m = np.max(np.abs(t), axis=axis, keepdims=True) if t.size else np.zeros((1,) * t.ndim, t.dtype)
     ok = m >= INT8_FLUSH
     s = np.where(ok, m / np.float32(127), np.float32(1)).astype(np.float32)
-    if axis is not None:
+    if float16_scale:
         with np.errstate(over="ignore"):
             h = s.astype(np.float16)
         up = h.astype(np.float32) * np.float32(127) < m
@@ -66,19 +75,16 @@ def _round_int8(t: np.ndarray, axis) -> np.ndarray:
     return np.where(ok, np.clip(np.rint(t / s), -127, 127) * s, 0).astype(np.float32)
 
 
-def _as_float16(dtype: str, is_weight: bool, layer: int, n_layers: int) -> bool:
-    return dtype == "float16" or (dtype == "mixed" and (mixed_float16_layer(layer, n_layers) or not is_weight))
-
-
 def qat_round(t: np.ndarray, dtype: str, is_weight: bool, layer: int = 0, n_layers: int = 1) -> np.ndarray:
     """Fast storage rounding of one tensor (numpy) of layer ``layer`` (0-based) of ``n_layers``,
     used inside quantization-aware steps."""
-    if dtype == "float32":
+    kind = _tensor_kind(dtype, is_weight, layer, n_layers)
+    if kind == "float32":
         return t
-    if _as_float16(dtype, is_weight, layer, n_layers):
+    if kind in ("float16", F16):
         with np.errstate(over="ignore"):
             return np.clip(t, -65504, 65504).astype(np.float16).astype(np.float32)
-    return _round_int8(t, 0 if dtype == "mixed" else None)
+    return _round_int8(t, kind == I8_COLUMNS, kind != "int8")
 
 
 def qat_round_torch(t, dtype: str, is_weight: bool, layer: int = 0, n_layers: int = 1):
@@ -86,15 +92,16 @@ def qat_round_torch(t, dtype: str, is_weight: bool, layer: int = 0, n_layers: in
     estimator ``t + (qat_round_torch(t) - t).detach()``)."""
     import torch
 
-    if dtype == "float32":
+    kind = _tensor_kind(dtype, is_weight, layer, n_layers)
+    if kind == "float32":
         return t
-    if _as_float16(dtype, is_weight, layer, n_layers):
+    if kind in ("float16", F16):
         return t.clamp(-65504, 65504).half().float()
     m = t.detach().abs()
-    m = m.amax(dim=0, keepdim=True) if dtype == "mixed" else m.max()
+    m = m.amax(dim=0, keepdim=True) if kind == I8_COLUMNS else m.max()
     ok = m >= INT8_FLUSH
     s = torch.where(ok, m / 127.0, torch.ones_like(m))
-    if dtype == "mixed":  # the float16 column scale the archive stores (smallest with s * 127 >= m)
+    if kind != "int8":  # the float16 scale the archive stores (smallest with s * 127 >= m)
         h = s.half()
         h = torch.where(h.float() * 127.0 < m, torch.nextafter(h, torch.full_like(h, float("inf"))), h)
         down = torch.nextafter(h, torch.zeros_like(h))
