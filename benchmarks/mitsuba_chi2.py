@@ -1,10 +1,18 @@
 """Mitsuba's chi-square test (``mitsuba.chi2``) of the brdfz BSDF's sample() against its pdf().
 
-Every BRDF entry of the given archives, at incident elevations ``--theta`` (radians), with the
-test's defaults (1,000,000 samples, 101 x 50 histogram cells, significance 0.01 after Sidak
-correction) except ``--ires``: the points per cell at which it integrates pdf(). The tabulated
-density is piecewise constant with small, sharp cells around the highlight, which 4 x 4 points
-per cell (the default) misjudge; the script reports each ``--ires`` given.
+Every BRDF entry of the given archives (and MERL tables), at incident elevations ``--theta``
+(radians), with the test's defaults (1,000,000 samples, 101 x 50 histogram cells, significance
+0.01) except ``--ires``: the points per cell (per axis) at which it integrates pdf() with the
+trapezoid rule (Mitsuba's default 4). The tabulated density is piecewise constant over small,
+sharp half-vector cells around the highlight, which few points misjudge, most at grazing incidence
+(``brdfz.mitsuba.chi2``); that module's ``ChunkedChiSquareTest`` runs the same test with pdf()
+integrated in chunks, so that ``--ires 256`` fits in memory, and ``--ires-fine N`` integrates again
+with N x N points the cells where pdf() varies enough for the first rule to be off by 0.1
+standard deviations of the cell's count (an adaptive rule).
+
+``--control roughconductor:ALPHA`` (repeatable) runs the same test on Mitsuba's own GGX
+``roughconductor`` (analytic pdf, Mitsuba's adapter): whether a BSDF that is known to be right
+passes at a given ``--ires``.
 
 Adapter: ``mitsuba.chi2.BSDFAdapter`` counts a sample whose *weight* is zero as no sample at all.
 A network entry is exactly 0 over whole regions (ReLU), where the defensive cosine part of the
@@ -13,13 +21,15 @@ sampler still puts probability, so that adapter would drop valid samples that pd
 sample valid when its pdf is positive, which is what sample() and pdf() promise each other;
 ``--adapter mitsuba`` runs Mitsuba's as is.
 
-    python benchmarks/mitsuba_chi2.py LIB.brdfz ... --ires 4 --ires 16 --out benchmarks/results/NAME.json
+    python benchmarks/mitsuba_chi2.py LIB.brdfz ... --ires 4 --ires 64 --ires 256 \
+        --control roughconductor:0.01 --out benchmarks/results/NAME.json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import sys
@@ -28,77 +38,63 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def pdf_adapter(props, wi):
-    """mitsuba.chi2.BSDFAdapter with samples valid where their pdf is positive (see the docstring)."""
-    import drjit as dr
-    import mitsuba as mi
-
-    def context(n):
-        si = dr.zeros(mi.SurfaceInteraction3f, n)
-        si.wi = wi
-        return si, mi.BSDFContext()
-
-    def sample_func(sample, *args):
-        bsdf = mi.load_dict(props)
-        si, ctx = context(dr.width(sample))
-        bs, _ = bsdf.sample(ctx, si, sample[0], mi.Vector2f([sample[1], sample[2]]))
-        return bs.wo, dr.select(bs.pdf > 0, 1.0, 0.0)
-
-    def pdf_func(wo, *args):
-        bsdf = mi.load_dict(props)
-        si, ctx = context(dr.width(wo))
-        return bsdf.pdf(ctx, si, wo)
-
-    return sample_func, pdf_func
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("inputs", nargs="+", help="archives (every BRDF entry) or MERL .binary tables")
+    ap.add_argument("inputs", nargs="*", help="archives (every BRDF entry) or MERL .binary tables")
     ap.add_argument("--theta", type=float, action="append", default=None)
     ap.add_argument("--ires", type=int, action="append", default=None)
+    ap.add_argument("--ires-fine", type=int, default=None,
+                    help="then this many points per axis in cells where pdf() varies (adaptive)")
     ap.add_argument("--adapter", choices=["pdf", "mitsuba"], default="pdf")
+    ap.add_argument("--control", action="append", default=[], help="roughconductor:ALPHA (GGX)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     import brdfz.mitsuba as bm
 
-    bm.set_variant("llvm_ad_rgb")
-    import math
+    variant = bm.set_variant("llvm_ad_rgb")
+    from mitsuba.chi2 import BSDFAdapter
 
-    from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
-
+    from brdfz.mitsuba.chi2 import pdf_adapter, run_chi2
     from brdfz.mitsuba.preview import entry_names
 
-    rows = []
+    cases = []  # (file, entry, props, kind)
     for path in a.inputs:
         for name in entry_names(path):
-            for ires in a.ires or [4]:
-                for theta in a.theta or [0.2, 0.9, 1.4]:
-                    props = {"type": "brdfz", "filename": path}
-                    if name:
-                        props["entry"] = name
-                    wi = [math.sin(theta), 0.0, math.cos(theta)]
-                    if a.adapter == "pdf":
-                        sample, pdf = pdf_adapter(props, wi)
-                    else:
-                        sample, pdf = BSDFAdapter("brdfz", props, wi=wi)
-                    test = ChiSquareTest(domain=SphericalDomain(), sample_func=sample, pdf_func=pdf,
-                                         sample_dim=3, ires=ires)
-                    ok = bool(test.run())
-                    p = re.search(r"p-value = ([0-9.e+-]+)", test.messages)
-                    s = re.search(r"PDF sum = ([0-9.]+)", test.messages)
-                    h = re.search(r"Histogram sum = ([0-9.]+)", test.messages)
-                    row = {"file": os.path.basename(path), "entry": name or os.path.basename(path), "theta_i": theta,
-                           "ires": ires, "adapter": a.adapter, "passed": ok, "p_value": float(p.group(1)) if p else None,
-                           "pdf_sum": float(s.group(1)) if s else None,
-                           "histogram_sum": float(h.group(1)) if h else None}
-                    rows.append(row)
-                    print(json.dumps(row), file=sys.stderr)
-    if os.path.exists("chi2_data.py"):  # the test's dump of its last failure
-        os.remove("chi2_data.py")
+            props = {"type": "brdfz", "filename": path}
+            if name:
+                props["entry"] = name
+            cases.append((os.path.basename(path), name or os.path.basename(path), props, "brdfz"))
+    for c in a.control:
+        kind, alpha = c.split(":")
+        cases.append(("(control)", f"{kind} GGX alpha {alpha}",
+                      {"type": kind, "alpha": float(alpha), "distribution": "ggx"}, "control"))
+    rows = []
+    for file, entry, props, kind in cases:
+        for ires in a.ires or [4]:
+            for theta in a.theta or [0.2, 0.9, 1.4]:
+                wi = [math.sin(theta), 0.0, math.cos(theta)]
+                if kind == "control" or a.adapter == "mitsuba":
+                    sample, pdf = BSDFAdapter(props["type"], props, wi=wi)
+                else:
+                    sample, pdf = pdf_adapter(props, wi)
+                t0 = time.perf_counter()
+                test = run_chi2(sample, pdf, ires=ires, ires_fine=a.ires_fine)
+                p = re.search(r"p-value = ([0-9.e+-]+)", test.messages)
+                s = re.search(r"PDF sum = ([0-9.]+)", test.messages)
+                h = re.search(r"Histogram sum = ([0-9.]+)", test.messages)
+                row = {"file": file, "entry": entry, "theta_i": theta, "ires": ires,
+                       "ires_fine": a.ires_fine, "refined_cells": test.refined_cells,
+                       "adapter": "mitsuba" if kind == "control" else a.adapter, "passed": test.passed,
+                       "p_value": float(p.group(1)) if p else None,
+                       "pdf_sum": float(s.group(1)) if s else None,
+                       "histogram_sum": float(h.group(1)) if h else None,
+                       "seconds": round(time.perf_counter() - t0, 2)}
+                rows.append(row)
+                print(json.dumps(row), file=sys.stderr)
     with open(a.out, "w") as f:
-        json.dump({"command": " ".join(["python"] + sys.argv),
-                   "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "rows": rows}, f, indent=1)
+        json.dump({"command": " ".join(["python"] + sys.argv), "variant": variant,
+                   "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": os.getloadavg(),
+                   "rows": rows}, f, indent=1)
     print(f"wrote {a.out}", file=sys.stderr)
 
 

@@ -1,14 +1,20 @@
 """Data-driven (tabulated) against cosine-weighted BSDF sampling in Mitsuba: RMSE at equal spp and time.
 
-For each entry and environment: a reference image at ``--ref-spp`` (tabulated sampling, its own
-seed), then each strategy at ``--spp`` with ``--seeds`` different seeds, and the RMSE against the
-reference over the sphere's pixels (linear RGB), from the MSE averaged over the seeds (Monte Carlo
-noise under a light probe is heavy-tailed: one render's RMSE is an unreliable estimate of it).
-Two integrator settings: ``bsdf`` (BSDF samples only: what the sampler alone achieves) and ``mis``
-(one emitter sample and one BSDF sample, combined by multiple importance sampling: what a renderer
-does). Environment ``white`` is a constant one (a furnace: all the variance is the BSDF
-sampler's). Equal time: cosine sampling rendered with spp x (tabulated time / cosine time), times
-measured on warm kernels (median over the seeds).
+For each entry, environment and integrator: a reference image at ``--ref-spp`` (tabulated
+sampling), then each strategy at ``--spp`` with ``--seeds`` different seeds, and the RMSE against
+the reference over the pixels that lie wholly on the sphere (linear RGB; a pixel on the sphere's
+outline also averages the background, whose noise no BSDF sampler changes), from the MSE averaged
+over the seeds (Monte Carlo noise under a light probe is heavy-tailed: one render's RMSE is an
+unreliable estimate of it). The reference's own noise (from a second reference, another seed) and
+the RMSE between the tabulated and a cosine reference at ``--ref-spp`` (both strategies converge
+to the same image: a bias check) are reported next to it.
+
+Integrators: ``bsdf`` (Mitsuba's ``direct`` with emitter_samples=0: light found by BSDF samples
+only, what the sampler alone achieves) and ``mis`` (``direct`` with one emitter sample and one BSDF
+sample combined by multiple importance sampling: what a renderer does). Environment ``white`` is a
+constant one (a furnace: all the variance is the BSDF sampler's). Equal time: cosine sampling
+rendered with spp x (tabulated time / cosine time), the times of warm renders at ``--ref-spp``
+(so that per-render overhead does not count).
 
     python benchmarks/mitsuba_sampling.py LIB.brdfz ... --envmap white --envmap ../shared/data/envmaps/grace.exr \
         --out benchmarks/results/NAME.json
@@ -42,17 +48,6 @@ def render(bsdf, env, res, spp, seed, integrator):
     return render_scene(scene(bsdf, env, res, spp, seed, integrator), seed=seed).astype(np.float64)
 
 
-def renders(bsdf, env, res, spp, seeds, integrator):
-    """Images and the median wall time over ``seeds`` renders (the first warms the kernel up)."""
-    render(bsdf, env, res, spp, 12345, integrator)
-    imgs, times = [], []
-    for s in seeds:
-        t0 = time.perf_counter()
-        imgs.append(render(bsdf, env, res, spp, s, integrator))
-        times.append(time.perf_counter() - t0)
-    return imgs, float(np.median(times))
-
-
 def rmse(imgs, ref, mask):
     return float(np.sqrt(np.mean([np.mean((i[mask] - ref[mask]) ** 2) for i in imgs])))
 
@@ -71,6 +66,7 @@ def main():
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--ref-spp", type=int, default=4096)
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--integrator", action="append", choices=["bsdf", "mis"], default=None)
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     import brdfz.mitsuba as bm
@@ -82,7 +78,7 @@ def main():
     variant = bm.set_variant(a.variant, log=lambda m: print(m, file=sys.stderr))
     envs = [_White() if e == "white" else load_envmap(e) for e in (a.envmap or ["white"])]
     seeds = list(range(1, a.seeds + 1))
-    mask = sphere_mask(a.resolution)
+    mask = sphere_mask(a.resolution, interior=True)
     rows = []
     for path in a.archives:
         for e in brdf_entries(read_archive(path)):
@@ -90,28 +86,38 @@ def main():
             tab, cos = dict(base, sampling="tabulated"), dict(base, sampling="cosine")
             row = {"file": os.path.basename(path), "entry": e.name, "kind": e.kind}
             for env in envs:
-                for integ in ("bsdf", "mis"):
-                    ref = render(tab, env, a.resolution, a.ref_spp, 1000, integ)
+                for integ in a.integrator or ["bsdf", "mis"]:
+                    ref = render(tab, env, a.resolution, a.ref_spp, 1000, integ)  # also warms the kernel
+                    t0 = time.perf_counter()
                     ref2 = render(tab, env, a.resolution, a.ref_spp, 2000, integ)
-                    imgs_t, t_t = renders(tab, env, a.resolution, a.spp, seeds, integ)
-                    imgs_c, t_c = renders(cos, env, a.resolution, a.spp, seeds, integ)
+                    t_t = time.perf_counter() - t0
+                    ref_cos = render(cos, env, a.resolution, a.ref_spp, 3000, integ)
+                    t0 = time.perf_counter()
+                    render(cos, env, a.resolution, a.ref_spp, 4000, integ)
+                    t_c = time.perf_counter() - t0
+                    imgs_t = [render(tab, env, a.resolution, a.spp, s, integ) for s in seeds]
+                    imgs_c = [render(cos, env, a.resolution, a.spp, s, integ) for s in seeds]
                     spp_eq = max(1, int(round(a.spp * t_t / t_c)))
-                    imgs_ce, _ = renders(cos, env, a.resolution, spp_eq, seeds, integ)
+                    imgs_ce = [render(cos, env, a.resolution, spp_eq, s, integ) for s in seeds]
                     r = {"rmse_tabulated": rmse(imgs_t, ref, mask), "rmse_cosine": rmse(imgs_c, ref, mask),
                          "rmse_cosine_equal_time": rmse(imgs_ce, ref, mask), "cosine_spp_equal_time": spp_eq,
-                         "seconds_tabulated": round(t_t, 4), "seconds_cosine": round(t_c, 4),
+                         "seconds_tabulated_ref_spp": round(t_t, 3), "seconds_cosine_ref_spp": round(t_c, 3),
                          # the reference's own noise at ref_spp, from a second reference
-                         "reference_noise_rmse": rmse([ref2], ref, mask) / np.sqrt(2)}
+                         "reference_noise_rmse": rmse([ref2], ref, mask) / np.sqrt(2),
+                         # tabulated against cosine reference (same spp): noise of both, plus any bias
+                         "rmse_reference_tabulated_vs_cosine": rmse([ref_cos], ref, mask),
+                         "mean_pixel": float(ref[mask].mean())}
                     r["ratio_equal_spp"] = r["rmse_cosine"] / r["rmse_tabulated"]
                     r["ratio_equal_time"] = r["rmse_cosine_equal_time"] / r["rmse_tabulated"]
                     row[f"{env.name}/{integ}"] = r
                     print(f"{e.name} ({e.kind}) {env.name}/{integ}: tabulated {r['rmse_tabulated']:.4g}, cosine "
                           f"{r['rmse_cosine']:.4g} (x{r['ratio_equal_spp']:.2f}); equal time ({spp_eq} spp) "
                           f"{r['rmse_cosine_equal_time']:.4g} (x{r['ratio_equal_time']:.2f}); ref noise "
-                          f"{r['reference_noise_rmse']:.3g}", file=sys.stderr)
+                          f"{r['reference_noise_rmse']:.3g}, tab vs cos ref {r['rmse_reference_tabulated_vs_cosine']:.3g}",
+                          file=sys.stderr)
             rows.append(row)
     report = {"command": " ".join(["python"] + sys.argv), "variant": variant, "envmaps": [e.name for e in envs],
-              "seeds": seeds,
+              "seeds": seeds, "mask": "pixels wholly on the sphere",
               "resolution": a.resolution, "spp": a.spp, "ref_spp": a.ref_spp,
               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": os.getloadavg(),
               "rows": rows}

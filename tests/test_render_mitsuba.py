@@ -127,21 +127,33 @@ def test_llvm_plugin_matches_the_numpy_reference(source, tables, library):
 
 @pytest.mark.parametrize("name", ["lambert-terracotta", "ggx-red-plastic", "ggx-gold"])
 def test_chi2_of_the_tabulated_sampler(name, tables):
-    """Mitsuba's own chi-square test of sample() against pdf(): diffuse, glossy, metallic.
+    """Mitsuba's own chi-square test of sample() against pdf(): diffuse, glossy, metallic, up to 80 deg.
 
-    ires=16: the test integrates pdf() over each histogram cell by quadrature; the tabulated
-    density has sharp cells near the highlight that its default 4 x 4 points per cell misjudge.
+    The test integrates pdf() over each histogram cell by the trapezoid rule; the tabulated density
+    has sharp cells near the highlight that its default 4 x 4 points per cell misjudge, the more so
+    at grazing incidence (brdfz.mitsuba.chi2): 16 x 16 points at 0.3 and 1.0 rad, and at 1.4 rad
+    64 x 64 then 256 x 256 points in the cells where pdf() varies (Mitsuba's chi2 with a finer rule).
     """
-    mi = _llvm()
-    from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
+    _llvm()
+    from brdfz.mitsuba.chi2 import pdf_adapter, run_chi2
 
-    for theta in (0.3, 1.0):
+    for theta, ires, fine in ((0.3, 16, None), (1.0, 16, None), (1.4, 64, 256)):
         wi = [float(np.sin(theta)), 0.0, float(np.cos(theta))]
-        sample, pdf = BSDFAdapter("brdfz", {"type": "brdfz", "filename": tables[name]}, wi=wi)
-        test = ChiSquareTest(domain=SphericalDomain(), sample_func=sample, pdf_func=pdf, sample_dim=3, ires=16)
-        assert test.run(), f"{name} at theta_i = {theta}: {test.messages[-400:]}"
-    if os.path.exists("chi2_data.py"):  # written on failure only
-        os.remove("chi2_data.py")
+        test = run_chi2(*pdf_adapter({"type": "brdfz", "filename": tables[name]}, wi), ires=ires, ires_fine=fine)
+        assert test.passed, f"{name} at theta_i = {theta}: {test.messages[-400:]}"
+
+
+def test_chi2_rejects_a_wrong_pdf(tables):
+    """The same test fails when pdf() is off by 10% on one side of the plane of incidence."""
+    _llvm()
+    import drjit as dr
+
+    from brdfz.mitsuba.chi2 import pdf_adapter, run_chi2
+
+    wi = [float(np.sin(1.0)), 0.0, float(np.cos(1.0))]
+    sample, pdf = pdf_adapter({"type": "brdfz", "filename": tables["ggx-red-plastic"]}, wi)
+    test = run_chi2(sample, lambda wo, *a: pdf(wo) * dr.select(wo.y > 0, 1.1, 0.9), ires=16)
+    assert not test.passed
 
 
 def test_mirror_sphere_matches_the_benchs_orientation():

@@ -59,7 +59,10 @@ def render_scene(scene_dict: dict, spp: int | None = None, seed: int = 0) -> np.
     return np.array(img, dtype=np.float32)[..., :3]
 
 
-def sphere_mask(resolution: int) -> np.ndarray:
-    """Pixels whose centre lies on the sphere (the bench's own mask)."""
+def sphere_mask(resolution: int, interior: bool = False) -> np.ndarray:
+    """Pixels whose centre lies on the sphere (the bench's own mask); ``interior``: pixels that lie
+    on it whole (no background inside their box filter, so their noise is the material's alone)."""
     c = (np.arange(resolution) + 0.5) / resolution * 2 - 1
+    if interior:
+        c = np.abs(c) + 1.0 / resolution  # the pixel's farthest corner
     return c[None, :] ** 2 + c[:, None] ** 2 < 1.0
