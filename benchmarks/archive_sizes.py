@@ -2,6 +2,7 @@
 """Storage sizes of format 2.0 from real files made by the real CLI (issue 12's targets, spec §18).
 
     BRDFZ_THREADS=1 python benchmarks/archive_sizes.py            # 40 NBRDF MERL tables + 19 RGL files
+    python benchmarks/archive_sizes.py --no-refine --no-correction   # plain latent entries
     python benchmarks/archive_sizes.py --limit 5 --no-refine      # a quick look
 
 1. ``brdfz encode`` (default settings: latent mode, float16 latent, compact metadata) of every input,
@@ -97,6 +98,7 @@ def summarize(work: str, args, n_inputs: int, t0: float) -> dict:
         report = {
             "command": "python benchmarks/archive_sizes.py " + " ".join(map(shlex.quote, sys.argv[1:])),
             "format_version": li["format_version"], "inputs": n_inputs, "refine": not args.no_refine,
+            "correction": not getattr(args, "no_correction", False),
             "single_files": single, "single_files_full_metadata": single_full,
             "single_max": max(r["bytes"] for r in single),
             "single_10_20_chars": {"n": len(mid), "max": max((r["bytes"] for r in mid), default=None),
@@ -121,6 +123,8 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=int, default=0, help="use only the first N inputs")
     ap.add_argument("--library", type=int, default=100, help="entries of the library (default 100)")
     ap.add_argument("--no-refine", action="store_true", help="encode with --no-refine (faster; no check_psnr estimate)")
+    ap.add_argument("--no-correction", action="store_true",
+                    help="encode with --no-correction: plain latent entries, the issue's 30-byte target")
     ap.add_argument("--name", default="2026-12-16-archive-sizes")
     ap.add_argument("--out-dir", default=os.path.join(HERE, "results"))
     ap.add_argument("--summarize", metavar="WORK_DIR", default=None,
@@ -140,7 +144,7 @@ def main(argv=None) -> int:
     if os.path.exists(stem + ".json") and not args.force:
         log(f"error: {stem}.json exists (use -f)")
         return 1
-    extra = ["--no-refine"] if args.no_refine else []
+    extra = (["--no-refine"] if args.no_refine else []) + (["--no-correction"] if args.no_correction else [])
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
         a, b, full = (os.path.join(work, d) for d in ("seed0", "seed1", "full"))
