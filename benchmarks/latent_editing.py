@@ -7,7 +7,14 @@
    the RGL files (../shared/data/rgl). Encoded once into .cache/brdfz/edit/inputs.brdfz.
 2. Smoothness: 11 steps t = 0, 0.1, ..., 1 between 3 pairs; at each step the measured albedo and
    lobe width (``brdfz.edit.measure``, from f_r itself); a pair passes if one property is monotone
-   and its largest step is at most 3x its mean step. A thumbnail strip per pair.
+   and its largest step is at most 3x its mean step. A thumbnail strip per pair. The 3 pairs
+   (``PAIRS``) were fixed when this benchmark was written (commit f6d301d), before any blend was
+   measured, by the rule "one pair of each kind: a MERL plastic to a MERL metal, a diffuse MERL
+   fabric to a near-mirror MERL material, an RGL diffuse material to an RGL glossy one", and are
+   not changed after seeing results; every pair of the 7 inputs and 30 random pairs of the
+   released latents are reported too. ``--parts geodesic``: the same pairs along a geodesic of
+   the decoder's pull-back metric (``brdfz.edit.geodesic``) instead of the straight line;
+   ``--parts diagnostics``: the checks that the failures are the decoder's, not the measures'.
 3. Trait edits: 5 traits x 5 materials, +0.5 along the unit direction; the measured property that
    the trait names (chosen before measuring: bright -> albedo up, glossy -> lobe width down,
    rough -> lobe width up, matte -> specular contrast down, diffred -> diffuse red share up)
@@ -154,6 +161,165 @@ def released_pairs(space, n: int = 30, seed: int = 0):
             "rows": rows}
 
 
+def _curve_props(curves) -> dict:
+    return {p: pair_passes(v) for p, v in curves.items()}
+
+
+def _count(rows, n, extra=None) -> dict:
+    count = {p: sum(r["properties"][p]["passes"] for r in rows) for p in ("albedo", "lobe_width")}
+    mono = {p: sum(r["properties"][p]["monotone"] for r in rows) for p in ("albedo", "lobe_width")}
+    either = sum(r["properties"]["albedo"]["passes"] or r["properties"]["lobe_width"]["passes"] for r in rows)
+    return {"pairs": n, "passes": count, "passes_albedo_or_lobe_width": either, "monotone": mono, "rows": rows,
+            **(extra or {})}
+
+
+def geodesic_part(arc, space, scene, exposure, out_dir, seed: int = 0, n_released: int = 30):
+    """Blend smoothness along the geodesic path (``brdfz.edit.geodesic``): the 3 pairs (curves and
+    strips), every pair of the 7 inputs, and the same 30 random pairs of the released latents."""
+    from brdfz.bench.png import png_bytes, side_by_side, tonemap
+    from brdfz.corpus.reference import ReferenceModel, is_epfl
+    from brdfz.edit.geodesic import geodesic_blends, geodesic_path, path_point
+    from brdfz.edit.measure import albedo, lobe_width
+
+    ts = np.linspace(0, 1, STEPS)
+    t0 = time.perf_counter()
+    chosen = []
+    for a, b in PAIRS:
+        blends, info = geodesic_blends([arc[a], arc[b]], ts, space)
+        curve, thumbs = [], []
+        for t, (z, corr, mc) in zip(ts, blends):
+            f = space.brdf(z, mc, corr)
+            curve.append({"t": round(float(t), 2), "albedo": albedo(f), "lobe_width": lobe_width(f)})
+            thumbs.append(tonemap(scene.render(f), exposure))
+        props = _curve_props({p: [c[p] for c in curve] for p in ("albedo", "lobe_width")})
+        strip = f"geodesic-{a}--{b}.png"
+        with open(os.path.join(out_dir, strip), "wb") as fh:
+            fh.write(png_bytes(side_by_side(*thumbs)))
+        chosen.append({"a": a, "b": b, "curve": curve, "properties": props, "strip": strip, "path": info,
+                       "passes": any(v["passes"] for v in props.values())})
+    ents = arc.latents()
+    rows = []
+    for i in range(len(ents)):
+        for j in range(i + 1, len(ents)):
+            blends, info = geodesic_blends([ents[i], ents[j]], ts, space)
+            curves = {"albedo": [], "lobe_width": []}
+            for z, corr, mc in blends:
+                f = space.brdf(z, mc, corr)
+                curves["albedo"].append(albedo(f))
+                curves["lobe_width"].append(lobe_width(f))
+            rows.append({"a": ents[i].name, "b": ents[j].name, "properties": _curve_props(curves), "path": info})
+    ref = ReferenceModel()
+    names = [m for m in ref.names if not is_epfl(m)]
+    rng = np.random.default_rng(seed)  # the same pairs as released_pairs
+    rel = []
+    for _ in range(n_released):
+        a, b = rng.choice(len(names), 2, replace=False)
+        Z, info = geodesic_path(space, ref.latent(names[a]), ref.latent(names[b]))
+        curves = {"albedo": [], "lobe_width": []}
+        for t in ts:
+            f = space.brdf(path_point(Z, t))
+            curves["albedo"].append(albedo(f))
+            curves["lobe_width"].append(lobe_width(f))
+        rel.append({"a": names[a], "b": names[b], "properties": _curve_props(curves), "path": info})
+    return {"chosen": chosen, "all_pairs": _count(rows, len(rows)),
+            "released_pairs": _count(rel, n_released, {"seed": seed}),
+            "seconds": round(time.perf_counter() - t0, 1)}
+
+
+def diagnostics(arc, space):
+    """Is a failed pair the decoder's or the measure's? (1) the lobe width's profile grid: 401 nodes
+    against 4,001; (2) the albedo quadrature: 16 x 16 nodes against 64 x 64; (3) the released
+    latents of the same 5 MERL materials (straight line, no corrections): do they blend better?"""
+    from itertools import combinations
+
+    import brdfz.edit.measure as M
+    from brdfz.corpus.reference import ReferenceModel
+    from brdfz.edit.albedo import directional_albedo
+    from brdfz.edit.mix import blend
+
+    grid, fine = M.PROFILE_THETA_H, np.radians(80.0) * np.linspace(0, 1, 4001) ** 2
+    w_rel, a_rel = 0.0, 0.0
+    for a, b in PAIRS:
+        for t in np.linspace(0, 1, STEPS):
+            z, corr, mc = blend([arc[a], arc[b]], [1 - t, t])
+            f = space.brdf(z, mc, corr)
+            try:
+                M.PROFILE_THETA_H = fine
+                w_fine = M.lobe_width(f)
+            finally:
+                M.PROFILE_THETA_H = grid
+            w_rel = max(w_rel, abs(M.lobe_width(f) / w_fine - 1))
+            a_fine = directional_albedo(f, n_u=64, n_phi=64).mean_luminance
+            a_rel = max(a_rel, abs(M.albedo(f) / a_fine - 1))
+    out_alt = alternative_widths(arc, space)
+    a, b = PAIRS[0]
+    peak = []
+    for t in np.linspace(0, 1, STEPS):  # luminance of f_r at the peak (theta_h = 0) of the profile
+        z, corr, mc = blend([arc[a], arc[b]], [1 - t, t])
+        peak.append(round(float(M._profile(space.brdf(z, mc, corr))[0]), 3))
+    ref = ReferenceModel()
+    merl = [n for n in arc.names() if not n.endswith("_rgb")]
+    out = {"lobe_width_401_vs_4001_max_rel": round(w_rel, 4), "albedo_16_vs_64_max_rel": round(a_rel, 4),
+           "pairs": list(PAIRS), "alternative_widths": out_alt, "peak_along_first_pair": peak}
+    for label, get in (("released", ref.latent), ("encoded", lambda n: arc[n].z)):
+        rows = []
+        for x, y in combinations(merl, 2):
+            za, zb = get(x).astype(np.float64), get(y).astype(np.float64)
+            curves = {"albedo": [], "lobe_width": []}
+            for t in np.linspace(0, 1, STEPS):
+                f = space.brdf(((1 - t) * za + t * zb).astype(np.float32))
+                curves["albedo"].append(M.albedo(f))
+                curves["lobe_width"].append(M.lobe_width(f))
+            rows.append({"a": x, "b": y, "properties": _curve_props(curves)})
+        out[f"merl_pairs_{label}_latents"] = _count(rows, len(rows))
+    return out
+
+
+def alternative_widths(arc, space):
+    """Two other lobe widths on every pair of the inputs (straight line, as mix blends), to see
+    whether the lobe width's failures are HWHM's: the half-energy angle (the theta_h within which
+    half of the profile's excess over the 60-degree floor lies, weighted by solid angle sin theta_h;
+    continuous in f) and the crossing of the geometric mean of peak and floor (half maximum in log)."""
+    from brdfz.edit.albedo import LUMA
+    from brdfz.edit.mix import blend
+
+    u = np.linspace(0, 1, 513)
+    th = np.radians(60.0) * u ** 2
+
+    def widths(f):
+        p = np.asarray(f(th, np.full_like(th, np.radians(5.0)), np.full_like(th, np.pi / 2))) @ LUMA
+        floor, peak = p[-1], p[0]
+        g = np.clip(p - floor, 0, None) * np.sin(th) * 2 * th[-1] * u
+        c = np.concatenate([[0.0], np.cumsum(0.5 * (g[1:] + g[:-1]) * (u[1] - u[0]))])
+        half_energy = float(np.degrees(np.interp(0.5 * c[-1], c, th))) if c[-1] > 0 else 90.0
+        level = np.sqrt(max(peak, 1e-12) * max(floor, 1e-12))
+        below = np.flatnonzero(p < level)
+        if peak > 1.05 * floor and below.size and below[0] > 0:
+            k = int(below[0])
+            log_half = float(np.degrees(th[k - 1] + (p[k - 1] - level) / (p[k - 1] - p[k]) * (th[k] - th[k - 1])))
+        else:
+            log_half = 90.0
+        return {"half_energy": half_energy, "log_half_max": log_half}
+
+    ents = arc.latents()
+    counts = {"half_energy": 0, "log_half_max": 0}
+    mono = dict(counts)
+    for i in range(len(ents)):
+        for j in range(i + 1, len(ents)):
+            curves = {k: [] for k in counts}
+            for t in np.linspace(0, 1, STEPS):
+                z, corr, mc = blend([ents[i], ents[j]], [1 - t, t])
+                for k, v in widths(space.brdf(z, mc, corr)).items():
+                    curves[k].append(v)
+            for k, v in curves.items():
+                r = pair_passes(v)
+                counts[k] += r["passes"]
+                mono[k] += r["monotone"]
+    first = {a: widths(space.entry_brdf(arc[a]))["half_energy"] for a in ("gray-plastic", "brass")}
+    return {"pairs": len(ents) * (len(ents) - 1) // 2, "passes": counts, "monotone": mono,
+            "half_energy_deg": {k: round(v, 2) for k, v in first.items()}}
+
+
 SWEEP = (-0.5, -0.2, 0.2, 0.5)
 
 
@@ -286,6 +452,43 @@ def markdown(res) -> str:
     if "released_pairs" in res:
         L += ["", _pairs_line(f"Random pairs of the released latents (seed {res['released_pairs']['seed']})",
                               res["released_pairs"])]
+    if "geodesic" in res:
+        g = res["geodesic"]
+        L += ["", "## Blends along a geodesic (`brdfz.edit.geodesic`, the same pairs)", "",
+              "| pair | path energy line -> geodesic | albedo monotone | albedo max/mean step | lobe width monotone "
+              "| lobe max/mean step | passes |", "|---|---|---|---:|---|---:|---|"]
+        for r in g["chosen"]:
+            a, w = r["properties"]["albedo"], r["properties"]["lobe_width"]
+            L.append(f"| {r['a']} -> {r['b']} | {r['path']['energy_line']:.3f} -> {r['path']['energy']:.3f} | "
+                     f"{a['monotone']} | {a['max_step_over_mean']} | {w['monotone']} | {w['max_step_over_mean']} | "
+                     f"{r['passes']} |")
+        for r in g["chosen"]:
+            L += ["", f"{r['a']} -> {r['b']}, geodesic (`{r['strip']}`):", "",
+                  "| t | " + " | ".join(f"{c['t']:.1f}" for c in r["curve"]) + " |",
+                  "|---|" + "---:|" * len(r["curve"]),
+                  "| albedo | " + " | ".join(f"{c['albedo']:.4f}" for c in r["curve"]) + " |",
+                  "| lobe width (deg) | " + " | ".join(f"{c['lobe_width']:.2f}" for c in r["curve"]) + " |"]
+        L += ["", _pairs_line("Geodesic, all pairs of the encoded inputs", g["all_pairs"]),
+              "", _pairs_line(f"Geodesic, the same random pairs of the released latents (seed "
+                              f"{g['released_pairs']['seed']})", g["released_pairs"]),
+              "", f"({g['seconds']} s for the {3 + g['all_pairs']['pairs'] + g['released_pairs']['pairs']} paths.)"]
+    if "diagnostics" in res:
+        d = res["diagnostics"]
+        L += ["", "## Diagnostics: the decoder's or the measures'?", "",
+              f"On the 3 pairs' 33 blends: lobe width on 401 profile nodes vs 4,001: at most "
+              f"{100 * d['lobe_width_401_vs_4001_max_rel']:.1f}% apart; albedo on 16 x 16 nodes vs 64 x 64: at most "
+              f"{100 * d['albedo_16_vs_64_max_rel']:.1f}% apart.", "",
+              f"{PAIRS[0][0]} -> {PAIRS[0][1]}: f_r at the lobe's peak (luminance, theta_h = 0), t = 0 ... 1: "
+              + ", ".join(f"{v:.3g}" for v in d.get("peak_along_first_pair", [])) + ".", "",
+              _pairs_line("The 5 MERL inputs, the released latents (straight line)", d["merl_pairs_released_latents"]),
+              "", _pairs_line("The same, our encoded latents without corrections", d["merl_pairs_encoded_latents"])]
+        if "alternative_widths" in d:
+            w = d["alternative_widths"]
+            L += ["", f"Other lobe widths on the {w['pairs']} pairs of the inputs (straight line): half-energy angle "
+                  f"passes {w['passes']['half_energy']} (monotone {w['monotone']['half_energy']}), half maximum in "
+                  f"log passes {w['passes']['log_half_max']} (monotone {w['monotone']['log_half_max']}); the "
+                  f"half-energy angle of gray-plastic is {w['half_energy_deg']['gray-plastic']} deg, of brass "
+                  f"{w['half_energy_deg']['brass']} deg (it counts the diffuse part's slow fall as lobe)."]
     if "traits" in res:
         t = res["traits"]
         L += ["", f"## Trait edits (+{AMOUNT} along each unit direction): {t['agree']}/{t['total']} agree "
@@ -324,7 +527,7 @@ def main():
     ap.add_argument("--reencode", action="store_true", help="Encode the inputs again.")
     ap.add_argument("--no-refine", action="store_true",
                     help="Encode the inputs without latent refinement (the encoder's posterior mean).")
-    ap.add_argument("--parts", default="blends,pairs,released,traits,sweep,neighbours,explore",
+    ap.add_argument("--parts", default="blends,pairs,released,geodesic,diagnostics,traits,sweep,neighbours,explore",
                     help="Comma-separated parts to run; results merge into an existing NAME.json.")
     ap.add_argument("--explore-only", action="store_true",
                     help="Only time brdfz explore on the 100-entry library (results NAME-explore.json).")
@@ -377,6 +580,10 @@ def main():
         res["all_pairs"] = all_pairs(arc, space)
     if "released" in parts:
         res["released_pairs"] = released_pairs(space)
+    if "geodesic" in parts:
+        res["geodesic"] = geodesic_part(arc, space, scene, exposure, strips)
+    if "diagnostics" in parts:
+        res["diagnostics"] = diagnostics(arc, space)
     if "traits" in parts:
         rows = trait_table(arc, space)
         res["traits"] = {"amount": AMOUNT, "rows": rows, "agree": sum(r["agrees"] for r in rows), "total": len(rows)}

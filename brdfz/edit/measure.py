@@ -8,6 +8,21 @@ decoded MERL table through ``table_brdf``), never from the latent:
   diffuse floor, on the profile theta_d = 5 deg, phi_d = 90 deg (90 when there is no peak)
 - ``specular_contrast``: log10 of f_r at the peak over f_r at theta_h = 60 deg (same profile)
 - ``diffuse_red``: red share r / (r + g + b) of f_r at theta_h = 60 deg, theta_d = 30 deg
+
+Why the lobe width stays the half width at half maximum. The profile is sampled on 401 nodes,
+square-root warped (0.0005 deg apart at the peak, 0.4 deg at 80 deg), and the half-maximum point
+is interpolated linearly between nodes, so the width is resolved far below the widths measured
+(0.03 deg and up): on the benchmark's 33 blends it agrees with a 4,001-node profile to 1.2%
+(``benchmarks/latent_editing.py --parts diagnostics``). HWHM is continuous in f except where the
+half-maximum level meets a shoulder of a two-scale lobe (a sharp peak on a broader one: the MERL
+plastics, metals and phenolics), where it can move between the two scales. That is not what makes
+blends of such materials fail the smoothness test: there the decoded peak itself rises and falls
+along the latent line (gray-plastic -> brass: f_r at theta_h = 0 of 11.1, 7.5, 8.9, 22.3 at
+t = 0.5 ... 0.8). Two continuous alternatives, the half-energy angle of the excess over the floor
+(solid-angle weighted) and the half maximum in log, are no more often monotone on those blends
+(the same diagnostics), and the half-energy angle reads the slow fall of the diffuse part between
+the lobe and the 60-degree floor as lobe (19 deg for gray-plastic, whose highlight is sharp), so
+the half width at half maximum, the usual meaning of a lobe's width, is kept.
 """
 
 from __future__ import annotations
