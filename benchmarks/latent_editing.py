@@ -8,10 +8,10 @@
 2. Smoothness: 11 steps t = 0, 0.1, ..., 1 between 3 pairs; at each step the measured albedo and
    lobe width (``brdfz.edit.measure``, from f_r itself); a pair passes if one property is monotone
    and its largest step is at most 3x its mean step. A thumbnail strip per pair. The 3 pairs
-   (``PAIRS``) were fixed when this benchmark was written (commit f6d301d), before any blend was
-   measured, by the rule "one pair of each kind: a MERL plastic to a MERL metal, a diffuse MERL
-   fabric to a near-mirror MERL material, an RGL diffuse material to an RGL glossy one", and are
-   not changed after seeing results; every pair of the 7 inputs and 30 random pairs of the
+   (``PAIRS``) are the ones fixed when this benchmark was written (commit f6d301d), before any
+   blend was measured, one of each kind (a MERL plastic to a MERL metal, a diffuse MERL fabric to
+   a near-mirror MERL phenolic, an RGL diffuse material to an RGL satin); they are not changed
+   after seeing results, and every pair of the 7 inputs and 30 random pairs of the
    released latents are reported too. ``--parts geodesic``: the same pairs along a geodesic of
    the decoder's pull-back metric (``brdfz.edit.geodesic``) instead of the straight line;
    ``--parts diagnostics``: the checks that the failures are the decoder's, not the measures'.
