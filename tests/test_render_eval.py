@@ -132,3 +132,24 @@ def test_tabulated_sampling_is_unbiased_and_beats_cosine_on_a_glossy_table():
     (m_t, e_t), (m_c, e_c) = est["tabulated"], est["cosine"]
     assert abs(m_t - m_c) < 4 * np.hypot(e_t, e_c)  # same integral (directional albedo, luminance)
     assert e_t < e_c / 4  # much lower variance
+
+
+def _weight_relative_variance(brdf, sampler, theta_i, n=100_000, seed=5):
+    rng = np.random.default_rng(seed)
+    wi = np.tile([np.sin(theta_i), 0.0, np.cos(theta_i)], (n, 1))
+    wo, pdf = sampler.sample(wi, rng.random(n), rng.random((n, 2)))
+    ok = pdf > 0
+    w = np.zeros(n)
+    w[ok] = brdf.eval(wi[ok], wo[ok]) @ LUMINANCE * wo[ok, 2] / pdf[ok]
+    return w.var() / w.mean() ** 2
+
+
+def test_tabulated_sampling_follows_the_lobe_at_grazing_incidence():
+    """Each slice's table averages its edges: at 80 deg, inside a wide slice whose centre reflects
+    fewer half vectors above the horizon, the furnace weight stays nearly constant (a table made
+    at the slice centre only leaves those directions to the cosine share: relative variance 6)."""
+    brdf = TableBrdf(cached_analytic_table("ggx-red-plastic"))
+    edges = TabulatedSampler(brdf, SamplerSettings(n_theta_i=8))
+    centre = TabulatedSampler(brdf, SamplerSettings(n_theta_i=8, theta_supersample=1))
+    assert _weight_relative_variance(brdf, edges, 1.4) < 0.5
+    assert _weight_relative_variance(brdf, centre, 1.4) > 2.0

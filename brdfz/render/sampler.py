@@ -2,9 +2,13 @@
 
 For an isotropic BRDF the reflected lobe of every material we store sits around the half vector
 h = n (the mirror direction), whatever the incident direction, so a table over h resolves it at
-every elevation. For each of ``n_theta_i`` incident elevations (slice centres, uniform in
-theta_i) the sampler tabulates the integrand of the rendering equation, luminance(f_r) cos theta_o,
-expressed as a density over the unit square of h coordinates
+every elevation. For each of ``n_theta_i`` slices of incident elevation (uniform in theta_i) the
+sampler tabulates the integrand of the rendering equation, luminance(f_r) cos theta_o, averaged
+over ``theta_supersample`` elevations from the slice's lower to its upper edge (near grazing
+incidence the half vectors that reflect wi above the horizon change fast with theta_i: a table
+made at the slice centre only has no mass where only the slice's lower elevations reflect above
+the horizon, so only the cosine share samples there, with large weights), expressed as a density
+over the unit square of h coordinates
 
     u   = sqrt(theta_h / (pi/2))            (MERL's own warp: cells shrink towards the highlight)
     v   = (phi_h - phi_i + pi) / (2 pi)     (azimuth of h relative to the incident azimuth)
@@ -46,6 +50,7 @@ class SamplerSettings:
     n_v: int = 64
     supersample: int = 2
     cosine_mix: float = 0.1
+    theta_supersample: int = 3  # incident elevations per slice: its two edges and evenly between
 
 
 def _frame_angles(wi):
@@ -126,8 +131,11 @@ class TabulatedSampler:
         phi_rel = vv.ravel() * 2 * np.pi - np.pi
         h = _half_vector(theta_h, phi_rel)
         jac = TWO_PI_SQ * uu.ravel() * np.sin(theta_h)  # d omega_h / (du dv)
-        out = np.empty((s.n_theta_i, s.n_u, s.n_v))
-        for t, ti in enumerate(self.slice_theta):
+        out = np.zeros((s.n_theta_i, s.n_u, s.n_v))
+        width = (np.pi / 2) / s.n_theta_i
+        m = max(1, s.theta_supersample)
+
+        def cells_at(ti):
             wi = np.broadcast_to(np.array([np.sin(ti), 0.0, np.cos(ti)]), h.shape)
             dot = np.sum(wi * h, axis=1)
             wo = 2 * dot[:, None] * h - wi
@@ -137,7 +145,22 @@ class TabulatedSampler:
                 f = brdf.eval(wi[ok], wo[ok]) @ LUMINANCE
                 g[ok] = np.clip(f, 0, None) * wo[ok, 2] * 4 * dot[ok] * jac[ok]
             g[~np.isfinite(g)] = 0.0
-            out[t] = g.reshape(s.n_u, k, s.n_v, k).mean(axis=(1, 3))
+            return g.reshape(s.n_u, k, s.n_v, k).mean(axis=(1, 3))
+
+        # The slice serves every theta_i between its edges, and near grazing incidence the set of
+        # half vectors that reflect wi above the horizon changes fast with theta_i: a table made at
+        # the centre alone has no mass where only a lower theta_i reflects above the horizon, and
+        # there only the cosine share would sample (large weights). So the integrand is averaged
+        # over m elevations from edge to edge (an edge is shared with the next slice: computed once).
+        previous_edge = None
+        for t, centre in enumerate(self.slice_theta):
+            if m == 1:
+                out[t] = cells_at(centre)
+                continue
+            parts = [previous_edge if previous_edge is not None else cells_at(t * width)]
+            parts += [cells_at(t * width + j / (m - 1) * width) for j in range(1, m)]
+            previous_edge = parts[-1]
+            out[t] = np.mean(parts, axis=0)
         return out
 
     def slice_of(self, theta_i) -> np.ndarray:
