@@ -4,7 +4,8 @@ The project's renderer (``brdfz.bench.render``) looks f_r up in a full MERL tabl
 decoder of the released size (400 x 6) takes seconds per table. Here the same scene (the
 orthographic sphere of ``brdfz.bench.render.Sphere`` under median-cut lights of an envmap,
 L = sum_l f(w_l, w_o) E_l max(0, n.w_l)) is rendered by evaluating f_r only at the (pixel,
-light) pairs the image needs: a 48 x 48 sphere under 8 lights is about 7,000 evaluations.
+light) pairs the image needs: a 48 x 48 sphere under 8 lights of the default envmap is 9,661
+evaluations (only the lit pairs; 95% of ``brdfz explore``'s time is these decoder calls).
 """
 
 from __future__ import annotations
