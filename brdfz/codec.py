@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .archive.storage import DEFAULT_MAINNET_DTYPE
 from .brdf import MerlTable, Observations
 from .errors import BrdfzError, ModelError
 from .runtime.model import NPRuntime, observation_arrays
@@ -34,7 +35,7 @@ class EncodeSettings:
     correction: bool = True
     fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
     seed: int = 0
-    mainnet_dtype: str = "float16"
+    mainnet_dtype: str = DEFAULT_MAINNET_DTYPE
     finetune_steps: int = 1000
 
     @property

@@ -195,7 +195,7 @@ class _Settings:
 @pytest.mark.parametrize("backend", ["numpy", "torch"])
 def test_quantized_continuation_keeps_the_best_rendering_checkpoint(monkeypatch, backend):
     """The continuation offers the plain rounding of the float16 fit and every checkpoint, each
-    exactly as the archive stores it, and keeps the one the score rates best (deterministically)."""
+    exactly as the archive stores it, and keeps the best rank sum of score and error (deterministically)."""
     from brdfz.runtime.mainnet import quantized as Q
 
     if backend == "torch":
@@ -208,22 +208,35 @@ def test_quantized_continuation_keeps_the_best_rendering_checkpoint(monkeypatch,
     start, _ = M.finetune_layers(M.init_layers(seed=1, y_mean=y.mean(0)), x, y, 150, batch=2048, qat_dtype="float16")
     w = np.ones(x.shape[0], np.float32)
     seen = []
+    xe, ye = analytic_points("ggx-gold", 3000, seed=5)  # held out
 
-    def score(layers):
+    def score(layers):  # stands in for the renders: the error on the red channel only
         seen.append(layers)
-        return -M.mapped_rmse(layers, x, y)
+        return -float(np.sqrt(np.mean((M.mainnet_eval_numpy(layers, xe)[:, 0] - ye[:, 0]) ** 2)))
 
-    best, index = Q.quantized_continuation(start, x, y, w, "mixed8", 0, score)
+    error = Q.mapped_error(xe, ye)
+    best, index = Q.quantized_continuation(start, x, y, w, "mixed8", 0, score, error)
     assert len(seen) == 1 + 2 * 4  # plain rounding + 4 checkpoints of each of the 2 runs
     for c in seen:
         for (W, b), (W2, b2) in zip(c, M.quantize_layers(c, "mixed8")):
             assert np.array_equal(W, W2) and np.array_equal(b, b2)
-    scores = [score(c) for c in seen[:9]]
-    assert index == int(np.argmax(scores)) and best is seen[index]
+    scores, errors = [score(c) for c in seen[:9]], [error(c) for c in seen[:9]]
+    assert index == Q.choose(scores, errors) and best is seen[index]
     # training through the rounding beats rounding the float16 fit after the fact
-    assert index > 0 and M.mapped_rmse(best, x, y) < 0.9 * M.mapped_rmse(seen[0], x, y)
-    again, index2 = Q.quantized_continuation(start, x, y, w, "mixed8", 0, lambda L: -M.mapped_rmse(L, x, y))
-    assert index2 == index and M.flatten_layers(again).tobytes() == M.flatten_layers(best).tobytes()
+    assert index > 0 and error(best) < 0.9 * error(seen[0])
+    again, index2 = Q.quantized_continuation(start, x, y, w, "mixed8", 0, None, error)
+    assert index2 == int(np.argmin(errors)) and M.flatten_layers(again).tobytes() == M.flatten_layers(seen[index2]).tobytes()
+
+
+def test_choose_takes_the_best_rank_sum():
+    from brdfz.runtime.mainnet.quantized import choose
+
+    # render scores (higher better) and errors (lower better): 2 is best by score but worst by
+    # error, 3 best by error and worst by score; 1 is second on both
+    assert choose([10.0, 11.0, 12.0, 5.0], [0.22, 0.21, 0.40, 0.20]) == 1
+    assert choose([1.0, 1.0], [0.3, 0.3]) == 0  # ties: the earliest
+    assert choose(None, [0.3, 0.1, 0.2]) == 1
+    assert choose([float("-inf"), 2.0], [float("inf"), 0.5]) == 1
 
 
 def test_unusable_hypernet_output_falls_back_to_a_generic_start(monkeypatch):

@@ -14,6 +14,10 @@ from .errors import InvalidEntryError
 
 METADATA_MODES = ("compact", "full")
 DEFAULT_METADATA = "compact"
+# The mainNet storage brdfz encode writes: mixed8 (Dtype 5), 2,514 payload bytes against float16's
+# 4,518, within 0.3 dB of float16's renders on average over the 19 RGL files and 40 NBRDF tables
+# (benchmarks/mainnet_quantization.py; README "mainNet storage").
+DEFAULT_MAINNET_DTYPE = "mixed8"
 
 __all__ = ["DEFAULT_LATENT_DTYPE", "DEFAULT_METADATA", "LATENT_DTYPES", "METADATA_MODES", "stored_form"]
 

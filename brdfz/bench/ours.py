@@ -78,7 +78,7 @@ class Latent(_Ours):
 
 class Mainnet(_Ours):
     name = "brdfz-mainnet"
-    description = "brdfz: hyperNet -> fine-tuned standalone mainNet (fp16)"
+    description = "brdfz: hyperNet -> fine-tuned standalone mainNet (mixed8 int8/float16, brdfz encode's default)"
     mode = "mainnet"
 
 

@@ -8,7 +8,7 @@ import sys
 
 import click
 
-from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_METADATA
+from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_MAINNET_DTYPE, DEFAULT_METADATA
 from .common import Progress, emit_json, force_option, json_option, quiet_option, verbose_option
 
 
@@ -39,7 +39,7 @@ def _default_output(path: str, new_ext: str) -> str:
 @click.option("--correction/--no-correction", default=None,
               help="latent+ (latent mode's default): also store a 12-byte per-channel gain/offset correction "
                    "when it renders better. --no-correction: a plain latent entry.")
-@click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed8", "mixed", "int8", "float32"]), default="float16",
+@click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed8", "mixed", "int8", "float32"]), default=DEFAULT_MAINNET_DTYPE,
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
               help="mainnet: fine-tuning steps on the observations.")

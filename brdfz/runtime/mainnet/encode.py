@@ -24,7 +24,7 @@ from ...errors import BrdfzError, ModelError
 from .finetune import finetune_layers, mapped_rmse
 from .network import DEFAULT_WIDTHS, init_layers, mainnet_eval_numpy, unflatten_params, widths_of
 from .quantization import DTYPES, QUANTIZED_DTYPES
-from .quantized import mapped_score, quantized_continuation, stored_or_none as _stored_or_none
+from .quantized import mapped_error, quantized_continuation, stored_or_none as _stored_or_none
 from .sampling import uniform_features
 
 FINETUNE_POINTS = 32768  # observations fine-tuned on (fixed random subset)
@@ -104,8 +104,8 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, sc
     when that fits the observations better, e.g. a latent far outside the training distribution).
     ``teacher(x)``: the decoder's mapped values at mainNet features x for this latent (prior points);
     by default ``runtime.decode_mapped(x, z)``, right when the model's features are the mainNet's.
-    ``score(layers)``: how well a candidate quantized network renders (``quantized.render_score``;
-    by default minus its mapped RMSE on the evaluation subset); the int8 dtypes keep the best.
+    ``score(layers)``: how well a candidate quantized network renders (``quantized.render_score``),
+    with its mapped RMSE on the evaluation subset what the int8 dtypes choose their network by.
     """
     if teacher is None:
         def teacher(xp):
@@ -127,7 +127,6 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, sc
     if dense is not None and len(dense[0]):
         xt = np.concatenate([xt, np.asarray(dense[0], np.float32)])
         yt = np.concatenate([yt, np.asarray(dense[1], np.float32)])
-    score = score or mapped_score(xe, ye)
     layers, info = _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info,
                              PRIOR_POINTS if xt.shape[0] < FINETUNE_POINTS else 0, score)
     y_known = y if dense is None else np.concatenate([y, np.asarray(dense[1], np.float32)])
@@ -168,7 +167,8 @@ def _finetune(teacher, init, xt, yt, xe, ye, steps, seed, dtype, info, prior_poi
                                    qat_dtype="float16" if quantized else dtype)
     if quantized:
         tuned = _stored_or_none(tuned, "float16") or tuned
-        tuned_q, info["qat_checkpoint"] = quantized_continuation(tuned, xt, yt, wt, dtype, seed, score)
+        tuned_q, info["qat_checkpoint"] = quantized_continuation(tuned, xt, yt, wt, dtype, seed, score,
+                                                                 mapped_error(xe, ye))
     else:
         tuned_q = _stored_or_none(tuned, dtype)
     err = _rmse_or_inf(tuned_q, xe, ye)

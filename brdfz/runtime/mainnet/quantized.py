@@ -7,10 +7,13 @@ per-column maxima while the learning rate is still high, and nothing checked the
 quantized entry starts from the float16 entry's network (the same steps, the same bytes up to
 that point) and continues it through the storage rounding for ``QAT_STEPS`` steps at two small
 learning rates. Every ``CHECKPOINT_EVERY`` steps, and the plain rounding of the float16 network,
-are candidates; the one kept renders best under the project's four generated environments
-(``runtime/guard``: FIT and CHECK, never a bench environment). A lower mapped-domain error does
-not mean a better rendering here either: choosing the checkpoint by it lost 0.4-0.6 dB more on
-average (`benchmarks/mainnet_quantization.py`, README "mainNet storage").
+are candidates. Two measures rate them, and each alone misleads: the renders under the project's
+four generated environments (``runtime/guard``: FIT and CHECK, never a bench environment; small
+spheres, so a candidate can render them well by luck and a bench environment badly) and the
+mapped-domain error on observations not fitted (a lower one is not a better rendering). The one
+kept has the best sum of its two ranks. Per-candidate bench PSNR of 13 materials
+(README "mainNet storage"): loss against float16 0.49 dB mean, worst 3.2, choosing by renders
+alone; 0.73 / 3.3 by the error alone; 0.11 / 0.68 by the rank sum.
 """
 
 from __future__ import annotations
@@ -57,19 +60,35 @@ def render_score(obs):
     return score
 
 
-def mapped_score(x, y):
-    """The fallback score without observations to render: minus the mapped-domain RMSE on (x, y)."""
-    def score(layers) -> float:
+def mapped_error(x, y):
+    """error(layers) -> mapped-domain RMSE on (x, y) (inf when it cannot be evaluated)."""
+    def error(layers) -> float:
         with np.errstate(all="ignore"):
-            v = -mapped_rmse(layers, x, y)
-        return v if np.isfinite(v) else float("-inf")
+            v = mapped_rmse(layers, x, y)
+        return v if np.isfinite(v) else float("inf")
 
-    return score
+    return error
 
 
-def quantized_continuation(start, x, y, w, dtype: str, seed: int, score):
-    """From float32 ``start`` layers (the float16 fit) to the stored ``dtype`` network that
-    ``score`` rates best among the plain rounding of ``start`` and the continuation checkpoints.
+def _ranks(values) -> np.ndarray:
+    """0 for the smallest; ties share the lower rank."""
+    v = np.asarray(values, np.float64)
+    return np.searchsorted(np.sort(v), v, side="left")
+
+
+def choose(scores, errors) -> int:
+    """The candidate with the smallest rank of -score plus rank of error (ties: the earliest);
+    without scores (None), the smallest error."""
+    errors = np.asarray(errors, np.float64)
+    if scores is None:
+        return int(np.argmin(errors))
+    return int(np.argmin(_ranks(-np.asarray(scores, np.float64)) + _ranks(errors)))
+
+
+def quantized_continuation(start, x, y, w, dtype: str, seed: int, score, error):
+    """From float32 ``start`` layers (the float16 fit) to the stored ``dtype`` network chosen by
+    :func:`choose` (``score``: higher is better, or None; ``error``: lower is better) among the plain
+    rounding of ``start`` and the continuation checkpoints.
 
     Returns (stored layers or None when nothing could be stored, index of the chosen candidate:
     0 the plain rounding, then the checkpoints of each run in order)."""
@@ -81,6 +100,7 @@ def quantized_continuation(start, x, y, w, dtype: str, seed: int, score):
     for k, lr in enumerate(QAT_LRS):
         finetune_layers(start, x, y, QAT_STEPS, seed=seed, weights=w, lr=lr, qat_dtype=dtype,
                         qat_fraction_=1.0, salt=BATCH_SALT + k, checkpoint=(CHECKPOINT_EVERY, keep))
-    scores = [score(c) if c is not None else float("-inf") for c in candidates]
-    best = int(np.argmax(scores))  # ties: the earliest
+    errors = [error(c) if c is not None else float("inf") for c in candidates]
+    scores = None if score is None else [score(c) if c is not None else float("-inf") for c in candidates]
+    best = choose(scores, errors)
     return candidates[best], best
