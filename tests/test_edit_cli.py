@@ -84,6 +84,33 @@ def test_mix_interpolates_latents_and_its_albedo_moves_between_the_endpoints(wor
                                               "weights": [0.5, 0.5]}
 
 
+def test_mix_along_the_geodesic_halves_the_path_in_the_decoders_output(work):
+    """--path geodesic: the midpoint is as far (in the decoder's output at the albedo directions)
+    from each end, which the straight line's midpoint is not, and the path is recorded."""
+    from brdfz.edit.geodesic import probe_directions
+
+    a, b = work / "lambert-white.brdfz", work / "ggx-red-plastic.brdfz"
+    geo, line = work / "geo.brdfz", work / "line.brdfz"
+    assert run("mix", a, b, "-t", 0.5, "--path", "geodesic", "-o", geo).exit_code == 0
+    assert run("mix", a, b, "-t", 0.5, "-o", line).exit_code == 0
+    space, _ = space_and_entry(a)
+    th, td, pd = probe_directions()
+
+    def F(z):
+        return np.asarray(space._mapped(np.asarray(z, np.float32), th, td, pd), np.float64)
+
+    def balance(z):  # |d(A, mid) - d(mid, B)| / d(A, B), distances in the decoder's output
+        da, db = np.linalg.norm(F(z) - F(z_of(a))), np.linalg.norm(F(z_of(b)) - F(z))
+        return abs(da - db) / np.linalg.norm(F(z_of(b)) - F(z_of(a)))
+
+    assert balance(z_of(geo)) < 0.5 * balance(z_of(line)), (balance(z_of(geo)), balance(z_of(line)))
+    assert read_archive(str(geo))["mix"].metadata["extra"]["mix"]["path"] == "geodesic"
+    one_line_error(brdfz("mix", a, b, work / "beckmann-gray-rough.brdfz", "--path", "geodesic", "-o", work / "g3.brdfz"),
+                   "two inputs")
+    one_line_error(brdfz("mix", a, b, "-t", "1.5", "--path", "geodesic", "-o", work / "g3.brdfz"), "t in [0, 1]")
+    assert not (work / "g3.brdfz").exists()
+
+
 def test_mix_of_three_entries_of_a_library_with_weights(work):
     lib = work / "lib.brdfz"
     out = work / "mix3.brdfz"

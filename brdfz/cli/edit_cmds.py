@@ -77,11 +77,14 @@ def _report(output, entry, archive, quiet, as_json, extra=None):
               help="Two inputs: the blend (1 - t) A + t B (default 0.5; outside [0, 1] extrapolates).")
 @click.option("-w", "--weights", default=None,
               help="Comma-separated weights, one per input (normalized to sum 1; default: equal).")
+@click.option("--path", "path", type=click.Choice(["line", "geodesic"]), default="line", show_default=True,
+              help="line: the paper's straight latent blend; geodesic (two inputs, t in [0, 1]): the latent at t "
+                   "along the shortest path measured in the decoder's output (slower: tens of seconds).")
 @click.option("--name", "entry_name", default="mix", show_default=True, help="Name of the new entry.")
 @force_option
 @quiet_option
 @json_option
-def mix_cmd(inputs, output, t, weights, entry_name, force, quiet, as_json):
+def mix_cmd(inputs, output, t, weights, path, entry_name, force, quiet, as_json):
     """Blend the latents of INPUTS (latent entries of one model) into a new material.
 
     INPUTS: archives, or ARCHIVE::ENTRY for one entry of a library. Mainnet entries are refused:
@@ -105,7 +108,7 @@ def mix_cmd(inputs, output, t, weights, entry_name, force, quiet, as_json):
             raise BrdfzError(f"--weights {weights!r} is not a comma-separated list of numbers") from None
     w = mix_weights(len(picked), t, w)
     try:
-        entry = mix_entries([e for _, e, _ in picked], w, entry_name)
+        entry = mix_entries([e for _, e, _ in picked], w, entry_name, path=path, archive=picked[0][0])
     except BrdfzError as err:
         if err.path is None:
             err = BrdfzError(err.message, ", ".join(p for _, _, p in picked))
