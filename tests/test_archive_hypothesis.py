@@ -353,6 +353,7 @@ def _pool():
                     correction=(1, np.linspace(-0.5, 0.5, 6))),
         LatentEntry("c", [1.0, 2.0], hashlib.sha256(b"other").digest(), "other", {"source_file": "c.binary"}),
         MainnetEntry("mx", random_layers((4, 5, 5, 3), seed=4), "mixed"),
+        MainnetEntry("m8", random_layers((4, 5, 5, 3), seed=5), "mixed8"),
     ]).to_bytes())
     return files
 
