@@ -52,6 +52,20 @@ def rmse(imgs, ref, mask):
     return float(np.sqrt(np.mean([np.mean((i[mask] - ref[mask]) ** 2) for i in imgs])))
 
 
+def env_stats(pixels) -> dict:
+    """How peaked an environment is: relative variance of a uniform-direction estimate of its mean
+    luminance, and the share of its energy in its brightest 1% of solid angle."""
+    lum = np.asarray(pixels, np.float64)[..., :3] @ np.array([0.2126, 0.7152, 0.0722])
+    h, w = lum.shape
+    sa = np.sin((np.arange(h) + 0.5) / h * np.pi)[:, None] * np.ones((1, w))
+    m1, m2 = (lum * sa).sum() / sa.sum(), (lum ** 2 * sa).sum() / sa.sum()
+    order = np.argsort(lum.ravel())[::-1]
+    cum_sa = np.cumsum(sa.ravel()[order]) / sa.sum()
+    cum_e = np.cumsum((lum * sa).ravel()[order]) / (lum * sa).sum()
+    return {"uniform_relative_variance": float(m2 / m1 ** 2 - 1),
+            "energy_in_brightest_1pct": float(cum_e[np.searchsorted(cum_sa, 0.01)])}
+
+
 class _White:
     name = "white"
     pixels = np.ones((32, 64, 3), np.float32)
@@ -117,6 +131,7 @@ def main():
                           file=sys.stderr)
             rows.append(row)
     report = {"command": " ".join(["python"] + sys.argv), "variant": variant, "envmaps": [e.name for e in envs],
+              "envmap_stats": {e.name: env_stats(e.pixels) for e in envs},
               "seeds": seeds, "mask": "pixels wholly on the sphere",
               "resolution": a.resolution, "spp": a.spp, "ref_spp": a.ref_spp,
               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": os.getloadavg(),
