@@ -155,14 +155,13 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
     entry_name = name or obs.name or "brdf"
     result = EncodeResult(None, seconds, int(len(obs)))
     if settings.mode == "latent":
-        correction = None
-        z = mu
-        if settings.refine or settings.correction:
-            choice = choose_latent(runtime, obs, mu, logvar, settings, mean_cos_input, seconds)
-            z, correction = choice.z, choice.correction
-            result.candidates, result.choice = choice.scores, choice.name
-            metadata["errors"].update(check_psnr=choice.scores[choice.name],
-                                      encoder_check_psnr=choice.scores["encoder"])
+        # Always through the CHECK renders, even with nothing to choose (--no-refine --no-correction):
+        # their PSNR is the error estimate a compact entry keeps for the user to trust it by.
+        choice = choose_latent(runtime, obs, mu, logvar, settings, mean_cos_input, seconds)
+        z, correction = choice.z, choice.correction
+        result.candidates, result.choice = choice.scores, choice.name
+        metadata["errors"].update(check_psnr=choice.scores[choice.name],
+                                  encoder_check_psnr=choice.scores["encoder"])
         entry = LatentEntry(entry_name, np.asarray(z, np.float32), runtime.sha256, runtime.name,
                             _rounded_errors(metadata), correction=correction_block(correction, mean_cos_input))
     else:

@@ -81,6 +81,8 @@ def test_no_refine_no_correction_stores_the_encoders_latent(runtime):
     mu, _ = runtime.encode(obs)
     np.testing.assert_allclose(res.entry.z, mu, atol=2e-3)  # float16 storage
     assert res.entry.correction is None and res.choice == "encoder"
+    # nothing to choose, yet the entry keeps its CHECK-render PSNR: the estimate users trust it by
+    assert res.entry.metadata["errors"]["check_psnr"] == res.candidates["encoder"] and np.isfinite(res.candidates["encoder"])
     # the correction alone is a candidate too (latent+ without refinement)
     res = encode_observations(obs, runtime, EncodeSettings(refine=False))
     assert set(res.candidates) == {"encoder", "encoder+correction"}
