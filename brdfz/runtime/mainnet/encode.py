@@ -6,8 +6,9 @@
    Adam on a fixed random subset (``FINETUNE_POINTS``), plain mapped-domain MSE (the NP's own
    training loss; render-oriented weightings, w = cos_i cos_o and w growing with the mapped
    value, gave 2.5 and 1 dB lower rendering PSNR at 300 steps on analytic materials), the last
-   steps quantization-aware. The start is the hyperNet output unless a generic random mainNet
-   already fits better;
+   steps through the float16 rounding. The start is the hyperNet output unless a generic random
+   mainNet already fits better. The int8 dtypes (mixed8, mixed, int8) then continue that fit
+   through their own rounding and choose among its checkpoints (``quantized``);
 3. the result is rounded to the storage dtype exactly as the archive writer stores it, and the
    mapped-domain RMSE (unweighted, on an independent random subset of the observations) of the
    hyperNet output and of the stored network are reported.
