@@ -45,16 +45,14 @@ def main():
     subprocess.run([sys.executable, "-m", "brdfz.cli.main", "export-model", os.path.join(run, "checkpoint.pt"),
                     "-o", model, "--name", "npbrdf-adapted-" + os.path.splitext(os.path.basename(args.target))[0],
                     "-f"], check=True)
-    from brdfz.bench.envmap import load_envmap
+    from brdfz.bench.envmap import report_envmaps
     from brdfz.bench.render import LitSphere, lookup_values, psnr
     from brdfz.bench.runner import Material
     from brdfz.codec import EncodeSettings, decode_entry, encode_observations
     from brdfz.formats import load_observations
     from brdfz.runtime.model import NPRuntime
 
-    shared = os.path.join(ROOT, "..", "shared", "data", "envmaps")
-    scenes = [LitSphere(load_envmap("default")), LitSphere(load_envmap(os.path.join(shared, "grace.exr"))),
-              LitSphere(load_envmap(os.path.join(shared, "uffizi.exr")))]
+    scenes = [LitSphere(e) for e in report_envmaps()]
     runtimes = {"released": NPRuntime("npbrdf"), "adapted": NPRuntime(model)}
     rows = []
     for path in [args.target, *args.others]:

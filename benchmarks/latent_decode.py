@@ -25,7 +25,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from brdfz.bench.envmap import load_envmap  # noqa: E402
+from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
 from brdfz.formats.merl import read_merl  # noqa: E402
 from brdfz.model.import_npbrdf import int8_decoder  # noqa: E402
@@ -42,9 +42,7 @@ def main():
     ap.add_argument("--name", required=True)
     args = ap.parse_args()
     rt = NPRuntime()
-    shared = os.path.join(os.path.dirname(HERE), "..", "shared", "data", "envmaps")
-    scenes = [LitSphere(load_envmap("default")), LitSphere(load_envmap(os.path.join(shared, "grace.exr"))),
-              LitSphere(load_envmap(os.path.join(shared, "uffizi.exr")))]
+    scenes = [LitSphere(e) for e in report_envmaps()]
     sessions = {}
     if not args.no_int8:
         sessions["int8-all"] = make_session(int8_decoder(rt.decoder_bytes, keep_fp32=()), rt.threads)

@@ -421,6 +421,16 @@ def explore_timing(lib: str, site: str):
             "loadavg_after": [round(x, 2) for x in os.getloadavg()], "command": f"brdfz explore {lib} -o {site} -f"}
 
 
+def _curve_table(r, title: str) -> list[str]:
+    """Markdown lines: a blend's albedo and lobe width at each t."""
+    c = r["curve"]
+    return ["", title, "",
+            "| t | " + " | ".join(f"{x['t']:.1f}" for x in c) + " |",
+            "|---|" + "---:|" * len(c),
+            "| albedo | " + " | ".join(f"{x['albedo']:.4f}" for x in c) + " |",
+            "| lobe width (deg) | " + " | ".join(f"{x['lobe_width']:.2f}" for x in c) + " |"]
+
+
 def _pairs_line(label, a) -> str:
     return (f"{label}: {a['pairs']} pairs, same criterion: albedo passes {a['passes']['albedo']}, lobe width "
             f"{a['passes']['lobe_width']}, either {a['passes_albedo_or_lobe_width']}; monotone: albedo "
@@ -442,11 +452,7 @@ def markdown(res) -> str:
             L.append(f"| {r['a']} -> {r['b']} | {a['monotone']} | {a['max_step_over_mean']} | {w['monotone']} | "
                      f"{w['max_step_over_mean']} | {r['passes']} |")
         for r in res["smoothness"]:
-            L += ["", f"{r['a']} -> {r['b']} (`{r['strip']}`):", "",
-                  "| t | " + " | ".join(f"{c['t']:.1f}" for c in r["curve"]) + " |",
-                  "|---|" + "---:|" * len(r["curve"]),
-                  "| albedo | " + " | ".join(f"{c['albedo']:.4f}" for c in r["curve"]) + " |",
-                  "| lobe width (deg) | " + " | ".join(f"{c['lobe_width']:.2f}" for c in r["curve"]) + " |"]
+            L += _curve_table(r, f"{r['a']} -> {r['b']} (`{r['strip']}`):")
     if "all_pairs" in res:
         L += ["", _pairs_line("All pairs of the encoded inputs", res["all_pairs"])]
     if "released_pairs" in res:
@@ -463,11 +469,7 @@ def markdown(res) -> str:
                      f"{a['monotone']} | {a['max_step_over_mean']} | {w['monotone']} | {w['max_step_over_mean']} | "
                      f"{r['passes']} |")
         for r in g["chosen"]:
-            L += ["", f"{r['a']} -> {r['b']}, geodesic (`{r['strip']}`):", "",
-                  "| t | " + " | ".join(f"{c['t']:.1f}" for c in r["curve"]) + " |",
-                  "|---|" + "---:|" * len(r["curve"]),
-                  "| albedo | " + " | ".join(f"{c['albedo']:.4f}" for c in r["curve"]) + " |",
-                  "| lobe width (deg) | " + " | ".join(f"{c['lobe_width']:.2f}" for c in r["curve"]) + " |"]
+            L += _curve_table(r, f"{r['a']} -> {r['b']}, geodesic (`{r['strip']}`):")
         L += ["", _pairs_line("Geodesic, all pairs of the encoded inputs", g["all_pairs"]),
               "", _pairs_line(f"Geodesic, the same random pairs of the released latents (seed "
                               f"{g['released_pairs']['seed']})", g["released_pairs"]),

@@ -22,7 +22,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from brdfz.bench.envmap import load_envmap  # noqa: E402
+from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
 from brdfz.bench.runner import Material  # noqa: E402
 from brdfz.formats import load_observations  # noqa: E402
@@ -38,8 +38,7 @@ def main():
     shared = os.path.join(root, "..", "shared", "data")
     files = args.files or (sorted(glob.glob(os.path.join(root, ".cache", "brdfz", "nbrdf", "*.binary")))
                            + sorted(glob.glob(os.path.join(shared, "rgl", "*.bsdf"))))
-    scenes = [LitSphere(load_envmap("default")), LitSphere(load_envmap(os.path.join(shared, "envmaps", "grace.exr"))),
-              LitSphere(load_envmap(os.path.join(shared, "envmaps", "uffizi.exr")))]
+    scenes = [LitSphere(e) for e in report_envmaps()]
     rt = NPRuntime()
     rows = []
     for path in files:

@@ -29,7 +29,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from brdfz.bench.envmap import load_envmap  # noqa: E402
+from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
 from brdfz.bench.runner import Material  # noqa: E402
 from brdfz.codec import EncodeSettings, choose_latent  # noqa: E402
@@ -71,9 +71,7 @@ def main(argv=None):
     if os.path.exists(out_json) and not args.force:
         sys.exit(f"{out_json} exists (use -f)")
     rt = NPRuntime()
-    envmaps = [load_envmap("default"), load_envmap(shared("data", "envmaps", "grace.exr")),
-               load_envmap(shared("data", "envmaps", "uffizi.exr"))]
-    scenes = [LitSphere(e) for e in envmaps]
+    scenes = [LitSphere(e) for e in report_envmaps()]
     methods = []
     if args.methods:
         from brdfz.bench.methods import BenchContext, build_method, load_methods

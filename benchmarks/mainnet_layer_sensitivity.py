@@ -22,8 +22,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.archive.mainnet import quantize_int8, quantize_int8_columns  # noqa: E402
-from brdfz.bench.envmap import load_envmap  # noqa: E402
-from brdfz.bench.paths import shared_path  # noqa: E402
+from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
 from brdfz.codec import EncodeSettings, encode_observations  # noqa: E402
 from brdfz.corpus.cache import cache_dir  # noqa: E402
@@ -52,8 +51,7 @@ def main(argv=None) -> int:
     ap.add_argument("--model", default=os.path.join(os.path.dirname(HERE), "brdfz", "models", "np7"))
     args = ap.parse_args(argv)
     rt = NPRuntime(args.model)
-    envs = [load_envmap("default")] + [load_envmap(shared_path("data", "envmaps", p)) for p in ("grace.exr", "uffizi.exr")]
-    scenes = [LitSphere(e, 64, 128) for e in envs]
+    scenes = [LitSphere(e, 64, 128) for e in report_envmaps()]
     for name in args.materials:
         t = read_merl(os.path.join(cache_dir("nbrdf"), f"{name}.binary"))
         L = encode_observations(t.to_observations(), rt, EncodeSettings(mode="mainnet", mainnet_dtype="float16")).entry.layers

@@ -41,7 +41,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from brdfz.bench.envmap import load_envmap  # noqa: E402
+from brdfz.bench.envmap import report_envmaps  # noqa: E402
+from brdfz.errors import BrdfzError  # noqa: E402
 from brdfz.bench.methods import BenchContext, register_method  # noqa: E402
 from brdfz.bench.ours import Mainnet  # noqa: E402
 from brdfz.bench.paths import shared_path  # noqa: E402
@@ -233,13 +234,11 @@ def main(argv=None) -> int:
         print(table, end="")
         return 0
 
-    envmaps = ["default"]
-    for probe in ("grace.exr", "uffizi.exr"):
-        p = shared_path("data", "envmaps", probe)
-        if p is None:
-            log(f"error: shared light probe {probe} not found")
-            return 1
-        envmaps.append(p)
+    try:
+        envmaps = report_envmaps()
+    except BrdfzError as e:
+        log(f"error: {e}")
+        return 1
     rgl_dir = shared_path("data", "rgl")
     nbrdf_dir = cache_dir("nbrdf")
     materials = []
@@ -263,7 +262,7 @@ def main(argv=None) -> int:
     command = "python benchmarks/mainnet_quantization.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     ctx = BenchContext(log=log, verbose=1, options={"model": args.model or _model_with_hypernet()})
     t0 = time.perf_counter()
-    report = run_bench(materials, [load_envmap(e) for e in envmaps], [",".join(f"mainnet-{v}" for v in args.variants.split(","))],
+    report = run_bench(materials, envmaps, [",".join(f"mainnet-{v}" for v in args.variants.split(","))],
                        ctx, BenchOptions(args.resolution, args.lights), progress=log, command=command.strip())
     report["wall_s"] = round(time.perf_counter() - t0, 1)
     os.makedirs(stem, exist_ok=True)

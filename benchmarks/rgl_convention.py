@@ -24,7 +24,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from brdfz.bench.envmap import load_envmap  # noqa: E402
+from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
 from brdfz.formats import load_observations  # noqa: E402
 from brdfz.formats.rgl import RglBsdf  # noqa: E402
@@ -40,8 +40,7 @@ def main():
     args = ap.parse_args()
     shared = os.path.join(os.path.dirname(HERE), "..", "shared", "data")
     files = args.files or sorted(glob.glob(os.path.join(shared, "rgl", "*.bsdf")))
-    scenes = [LitSphere(load_envmap(e), 64, 256) for e in
-              ("default", os.path.join(shared, "envmaps", "grace.exr"), os.path.join(shared, "envmaps", "uffizi.exr"))]
+    scenes = [LitSphere(e, 64, 256) for e in report_envmaps()]
     bins = np.unique(np.concatenate([s.idx for s in scenes]))
     angles = bin_angles(bins)
     rt = NPRuntime("npbrdf")

@@ -25,7 +25,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from brdfz.bench.envmap import load_envmap  # noqa: E402
+from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.methods import BenchContext  # noqa: E402
 from brdfz.bench.paths import shared_path  # noqa: E402
 from brdfz.bench.report import markdown, text_table, to_json, write_plot, write_text  # noqa: E402
@@ -72,13 +72,11 @@ def main(argv=None) -> int:
     except BrdfzError as e:
         log(f"error: {e}")
         return 1
-    envmaps = ["default"]
-    for probe in ("grace.exr", "uffizi.exr"):
-        p = shared_path("data", "envmaps", probe)
-        if p is None:
-            log(f"error: shared light probe {probe} not found ($BRDFZ_SHARED or ../shared/data/envmaps)")
-            return 1
-        envmaps.append(p)
+    try:
+        envmaps = report_envmaps()
+    except BrdfzError as e:
+        log(f"error: {e}")
+        return 1
     rgl_dir = shared_path("data", "rgl")
 
     held = [n for n in model.names if n in HELD_OUT]
@@ -129,7 +127,7 @@ def main(argv=None) -> int:
     ctx = BenchContext(pca_k=tuple(int(k) for k in args.pca_k.split(",")), log=log, verbose=1,
                        options={"pca_train": "auto"})
     t0 = time.perf_counter()
-    report = run_bench(materials, [load_envmap(e) for e in envmaps], [args.methods], ctx,
+    report = run_bench(materials, envmaps, [args.methods], ctx,
                        BenchOptions(args.resolution, args.lights), progress=log, command=command.strip())
     report["wall_s"] = round(time.perf_counter() - t0, 1)
     write_text(outs["json"], to_json(report), force=True)

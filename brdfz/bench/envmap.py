@@ -203,3 +203,20 @@ def load_envmap(spec: str) -> Envmap:
     if float((img.astype(np.float64) @ LUMA).max()) <= 0:
         raise FormatError("environment map is black", spec)
     return Envmap(os.path.splitext(os.path.basename(spec))[0], img, source=os.path.abspath(spec))
+
+
+REPORT_PROBES = ("grace.exr", "uffizi.exr")  # the shared light probes README's results report on
+
+
+def report_envmaps() -> list[Envmap]:
+    """The three environments of README "Results": the embedded default, then the shared Grace and
+    Uffizi probes (``$BRDFZ_SHARED`` or ``../shared/data/envmaps``). BrdfzError if a probe is missing."""
+    from .paths import shared_path
+
+    out = [default_envmap()]
+    for probe in REPORT_PROBES:
+        p = shared_path("data", "envmaps", probe)
+        if p is None:
+            raise BrdfzError(f"shared light probe {probe} not found ($BRDFZ_SHARED or ../shared/data/envmaps)")
+        out.append(load_envmap(p))
+    return out
