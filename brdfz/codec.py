@@ -95,15 +95,18 @@ def choose_latent(runtime: NPRuntime, obs: Observations, mu, logvar, settings: E
     """Refine z (and fit a latent+ correction) on FIT renders; keep what renders best under CHECK.
 
     The encoder's own latent is always a candidate, so the stored entry never renders worse than
-    it under the CHECK environments (brdfz.runtime.guard).
+    it under the CHECK environments (brdfz.runtime.guard). With neither refinement nor correction
+    it is the only one, and its CHECK score is still the entry's error estimate.
     """
     from .runtime.guard import CHECK, FIT, GenericRenders
     from .runtime.refine import PointDecoder, fit_correction, refine_render
 
     rs = RefineSettings(iterations=settings.iterations, points=settings.points, seed=settings.seed)
     t = time.perf_counter()
-    fit, check = GenericRenders(obs, FIT), GenericRenders(obs, CHECK)
-    fit_dec = PointDecoder(runtime, *fit.angles, mean_cos_input=mean_cos_input)
+    check = GenericRenders(obs, CHECK)
+    if settings.refine or settings.correction:  # only these fit anything to the FIT renders
+        fit = GenericRenders(obs, FIT)
+        fit_dec = PointDecoder(runtime, *fit.angles, mean_cos_input=mean_cos_input)
     check_dec = PointDecoder(runtime, *check.angles, mean_cos_input=mean_cos_input)
     latents = {"encoder": np.asarray(mu, np.float32)}
     if settings.refine:
