@@ -230,9 +230,9 @@ def mixed_tensor_kinds(dtype: str, i: int, n_layers: int) -> tuple[str, str]:
     """How layer ``i`` (0-based) of ``n_layers`` stores (W, b) in a mixed dtype (spec 7.2).
 
     mixed (Dtype 4): the first and the last layer float16, the matrices between them int8 per
-    column, every bias float16. mixed8 (Dtype 5): the first layer float16 (int8 on the angle
-    features cost 2-6 dB on metals after quantization-aware fine-tuning), every other matrix int8
-    per column, the hidden biases int8 per tensor, the output bias float16.
+    column, every bias float16. mixed8 (Dtype 5): the first layer float16 (the angle features' layer,
+    where int8 hurts most), every other matrix int8 per column, the hidden biases int8 per tensor,
+    the output bias float16.
     """
     if dtype == "mixed":
         return (F16, F16) if i == 0 or i == n_layers - 1 else (I8_COLUMNS, F16)
