@@ -67,7 +67,12 @@ def point_errors(archive, entry, n=200_000, seed=0):
     return out, table
 
 
-def image_check(archive_path, entry, table, envs, resolution, spp):
+def image_check(archive_path, entry, table, envs, resolution, spp, pairs=1):
+    """Seed pair k (k = 0..pairs-1, fixed in advance): table seed 2k is the reference, the plugin
+    with seed 2k+1 the test, the table with seed 2k+1 the noise floor. With pairs > 1 also: the
+    plugin's own noise (plugin 2k against plugin 2k+1) and the same-seed difference (table 2k
+    against plugin 2k: the samples are mostly shared, so this bounds the plugin's bias, the
+    difference of the expected images: E|t - p|^2 = bias^2 + Var(t - p) >= bias^2)."""
     from brdfz.bench.render import psnr
     from brdfz.formats.merl import write_merl
     from brdfz.mitsuba.scene import render_scene, sphere_mask, sphere_scene
@@ -83,18 +88,46 @@ def image_check(archive_path, entry, table, envs, resolution, spp):
             def rend(b, s):
                 return render_scene(sphere_scene(b, env.pixels, resolution, spp, s), seed=s)
 
-            t0 = rend(table_bsdf, 0)
-            t1 = rend(table_bsdf, 1)
-            t0p = time.perf_counter()
-            p1 = rend(plugin_bsdf, 1)
-            dt = time.perf_counter() - t0p
-            p0 = rend(plugin_bsdf, 0)
-            floor = psnr(t0, t1, mask)
-            res[env.name] = {"psnr": round(psnr(t0, p1, mask), 3), "noise_floor": round(floor, 3),
-                             "psnr_same_seed": round(psnr(t0, p0, mask), 3),
-                             "plugin_render_s": round(dt, 3)}
-            print(f"  {env.name}: plugin {res[env.name]['psnr']:.2f} dB, floor {floor:.2f} dB, "
-                  f"same seed {res[env.name]['psnr_same_seed']:.2f} dB", file=sys.stderr)
+            if pairs == 1:  # the original single-pair measurement (its JSON layout)
+                t0 = rend(table_bsdf, 0)
+                t1 = rend(table_bsdf, 1)
+                t0p = time.perf_counter()
+                p1 = rend(plugin_bsdf, 1)
+                dt = time.perf_counter() - t0p
+                p0 = rend(plugin_bsdf, 0)
+                floor = psnr(t0, t1, mask)
+                res[env.name] = {"psnr": round(psnr(t0, p1, mask), 3), "noise_floor": round(floor, 3),
+                                 "psnr_same_seed": round(psnr(t0, p0, mask), 3),
+                                 "plugin_render_s": round(dt, 3)}
+                print(f"  {env.name}: plugin {res[env.name]['psnr']:.2f} dB, floor {floor:.2f} dB, "
+                      f"same seed {res[env.name]['psnr_same_seed']:.2f} dB", file=sys.stderr)
+                continue
+            t = [rend(table_bsdf, s) for s in range(2 * pairs)]
+            p = [rend(plugin_bsdf, s) for s in range(2 * pairs)]
+            rows = []
+            for k in range(pairs):
+                a, b = 2 * k, 2 * k + 1
+                rows.append({"seeds": [a, b], "psnr": round(psnr(t[a], p[b], mask), 3),
+                             "noise_floor": round(psnr(t[a], t[b], mask), 3),
+                             "plugin_noise": round(psnr(p[a], p[b], mask), 3),
+                             "psnr_same_seed": round(psnr(t[a], p[a], mask), 3)})
+            diff = np.array([r["psnr"] - r["noise_floor"] for r in rows])
+            # Means of the images over all seeds: their difference is the bias plus noise / sqrt(2 pairs)
+            tm, pm = np.mean(t, axis=0), np.mean(p, axis=0)
+            res[env.name] = {"pairs": rows,
+                             "mean_psnr": round(float(np.mean([r["psnr"] for r in rows])), 3),
+                             "mean_noise_floor": round(float(np.mean([r["noise_floor"] for r in rows])), 3),
+                             "mean_plugin_noise": round(float(np.mean([r["plugin_noise"] for r in rows])), 3),
+                             "psnr_minus_floor_mean": round(float(diff.mean()), 3),
+                             "psnr_minus_floor_min": round(float(diff.min()), 3),
+                             "psnr_minus_floor_max": round(float(diff.max()), 3),
+                             "min_psnr_same_seed": round(float(min(r["psnr_same_seed"] for r in rows)), 3),
+                             "psnr_of_seed_means": round(psnr(tm, pm, mask), 3)}
+            r = res[env.name]
+            print(f"  {env.name}: plugin {r['mean_psnr']:.2f} dB, floor {r['mean_noise_floor']:.2f} dB, "
+                  f"plugin noise {r['mean_plugin_noise']:.2f} dB, psnr - floor {r['psnr_minus_floor_mean']:+.2f} "
+                  f"({r['psnr_minus_floor_min']:+.2f} .. {r['psnr_minus_floor_max']:+.2f}), "
+                  f"same seed >= {r['min_psnr_same_seed']:.2f} dB", file=sys.stderr, flush=True)
     return res
 
 
@@ -105,6 +138,8 @@ def main():
     ap.add_argument("--resolution", type=int, default=128)
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--pairs", type=int, default=1, help="seed pairs per image (see image_check)")
+    ap.add_argument("--entry", action="append", default=None, help="only these entries (all by default)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     import brdfz.mitsuba as bm
@@ -114,19 +149,22 @@ def main():
 
     variant = bm.set_variant(a.variant, log=lambda m: print(m, file=sys.stderr))
     envs = [load_envmap(e) for e in (a.envmap or ["default"])]
+    load0 = os.getloadavg()
     rows = []
     for path in a.archives:
         arc = read_archive(path)
         for e in brdf_entries(arc):
+            if a.entry and e.name not in a.entry:
+                continue
             print(f"{path}: {e.name} ({e.kind})", file=sys.stderr)
             pts, table = point_errors(arc, e)
             print(f"  points: {json.dumps(pts)}", file=sys.stderr)
-            img = image_check(path, e, table, envs, a.resolution, a.spp)
+            img = image_check(path, e, table, envs, a.resolution, a.spp, a.pairs)
             rows.append({"file": os.path.basename(path), "entry": e.name, "kind": e.kind, "points": pts,
                          "images": img})
     report = {"command": " ".join(["python"] + sys.argv), "variant": variant, "resolution": a.resolution,
               "spp": a.spp, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-              "load_average": os.getloadavg(), "rows": rows}
+              "load_average_before_after": [load0, os.getloadavg()], "rows": rows}
     with open(a.out, "w") as f:
         json.dump(report, f, indent=1)
     print(f"wrote {a.out}", file=sys.stderr)
