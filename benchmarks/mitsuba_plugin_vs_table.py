@@ -12,7 +12,8 @@
    error of the table route). Relative error of f_r, and the bench's table metric
    (RMSE of log(1 + f_r cos theta_i)).
 
-    python benchmarks/mitsuba_plugin_vs_table.py LIB.brdfz ... --out benchmarks/results/NAME.json
+    python benchmarks/mitsuba_plugin_vs_table.py LIB.brdfz ... [--pairs 4] --out benchmarks/results/NAME.json
+    python benchmarks/mitsuba_plugin_vs_table.py --summarize benchmarks/results/NAME.json   # a --pairs run's table
 """
 
 from __future__ import annotations
@@ -131,7 +132,35 @@ def image_check(archive_path, entry, table, envs, resolution, spp, pairs=1):
     return res
 
 
+def summarize(path):
+    """README table of a --pairs run: per entry the mean PSNR (floor) per environment, the worst
+    environment's mean PSNR - floor, the range over single pairs, and two bounds on what the
+    plugin's bias (the difference of the expected images) can cost against the floor,
+    10 log10(1 + B / MSE_floor), the worst over pairs and environments: B = the same-seed MSE of a
+    pair (>= bias^2, see image_check), and B = the MSE between the two renderers' images averaged
+    over all 2 x pairs seeds (bias^2 + noise / (2 pairs) >= bias^2)."""
+    with open(path) as f:
+        d = json.load(f)
+    print("| entry | kind | " + " | ".join(d["rows"][0]["images"]) + " | mean PSNR - floor, worst environment "
+          "| single pairs | bias bound: same seed | bias bound: seed means |")
+    print("|---|---|" + "---:|" * (len(d["rows"][0]["images"]) + 4))
+    for r in d["rows"]:
+        im = r["images"]
+        cells = [f"{v['mean_psnr']:.2f} ({v['mean_noise_floor']:.2f})" for v in im.values()]
+        we = min(im, key=lambda k: im[k]["psnr_minus_floor_mean"])
+        lo = min(v["psnr_minus_floor_min"] for v in im.values())
+        hi = max(v["psnr_minus_floor_max"] for v in im.values())
+        bound = max(10 * np.log10(1 + 10 ** ((p["noise_floor"] - p["psnr_same_seed"]) / 10))
+                    for v in im.values() for p in v["pairs"])
+        bound_m = max(10 * np.log10(1 + 10 ** ((p["noise_floor"] - v["psnr_of_seed_means"]) / 10))
+                      for v in im.values() for p in v["pairs"])
+        print(f"| {r['entry']} | {r['kind']} | " + " | ".join(cells)
+              + f" | {im[we]['psnr_minus_floor_mean']:+.2f} ({we}) | {lo:+.2f} .. {hi:+.2f} | {bound:.3f} | {bound_m:.3f} |")
+
+
 def main():
+    if sys.argv[1:2] == ["--summarize"]:
+        return summarize(sys.argv[2])
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("archives", nargs="+")
     ap.add_argument("--envmap", action="append", default=None)
