@@ -226,6 +226,97 @@ def geodesic_part(arc, space, scene, exposure, out_dir, seed: int = 0, n_release
             "seconds": round(time.perf_counter() - t0, 1)}
 
 
+def render_steps(thumb_linear, mask) -> dict:
+    """How evenly the rendered thumbnails change: RMS difference of consecutive linear renders
+    (over the sphere's pixels), max / mean step. Not in any path's metric (other directions, lights)."""
+    d = [float(np.sqrt(np.mean((np.asarray(b)[mask] - np.asarray(a)[mask]) ** 2)))
+         for a, b in zip(thumb_linear, thumb_linear[1:])]
+    mean = float(np.mean(d))
+    return {"steps": [round(x, 5) for x in d], "max_step_over_mean": round(max(d) / mean, 3) if mean > 0 else 0.0}
+
+
+def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"), seed: int = 0,
+                    n_released: int = 30):
+    """Blend smoothness along the appearance path (``brdfz.edit.appearance``: the geodesic of linear
+    f_r cos theta_i at the albedo quadrature and of the directional albedo): the 3 pairs (curves,
+    strips, and the rendered steps of the line for comparison), every pair of the 7 inputs, and the
+    same 30 random pairs of the released latents; seconds per path and the load average."""
+    from brdfz.bench.png import png_bytes, side_by_side, tonemap
+    from brdfz.corpus.reference import ReferenceModel, is_epfl
+    from brdfz.edit.appearance import ALBEDO_WEIGHT, BRIGHTNESS_WEIGHT, appearance_blends, appearance_path
+    from brdfz.edit.geodesic import path_point
+    from brdfz.edit.measure import albedo, lobe_width
+    from brdfz.edit.mix import blend
+
+    ts = np.linspace(0, 1, STEPS)
+    out = {"albedo_weight": ALBEDO_WEIGHT, "brightness_weight": BRIGHTNESS_WEIGHT,
+           "loadavg_before": [round(x, 2) for x in os.getloadavg()]}
+    seconds = []
+    if "chosen" in which:
+        chosen = []
+        for a, b in PAIRS:
+            t0 = time.perf_counter()
+            blends, info = appearance_blends([arc[a], arc[b]], ts, space)
+            info["seconds"] = round(time.perf_counter() - t0, 1)
+            seconds.append(info["seconds"])
+            curve, thumbs, lin, lin_line = [], [], [], []
+            for t, (z, corr, mc) in zip(ts, blends):
+                f = space.brdf(z, mc, corr)
+                curve.append({"t": round(float(t), 2), "albedo": albedo(f), "lobe_width": lobe_width(f)})
+                img = scene.render(f)
+                lin.append(img)
+                thumbs.append(tonemap(img, exposure))
+                zl, cl, ml = blend([arc[a], arc[b]], [1 - t, t])
+                lin_line.append(scene.render(space.brdf(zl, ml, cl)))
+            props = _curve_props({p: [c[p] for c in curve] for p in ("albedo", "lobe_width")})
+            strip = f"appearance-{a}--{b}.png"
+            with open(os.path.join(out_dir, strip), "wb") as fh:
+                fh.write(png_bytes(side_by_side(*thumbs)))
+            chosen.append({"a": a, "b": b, "curve": curve, "properties": props, "strip": strip, "path": info,
+                           "render_steps": render_steps(lin, scene.mask),
+                           "render_steps_line": render_steps(lin_line, scene.mask),
+                           "passes": any(v["passes"] for v in props.values())})
+        out["chosen"] = chosen
+    if "all" in which:
+        ents = arc.latents()
+        rows = []
+        for i in range(len(ents)):
+            for j in range(i + 1, len(ents)):
+                t0 = time.perf_counter()
+                blends, info = appearance_blends([ents[i], ents[j]], ts, space)
+                info["seconds"] = round(time.perf_counter() - t0, 1)
+                seconds.append(info["seconds"])
+                curves = {"albedo": [], "lobe_width": []}
+                for z, corr, mc in blends:
+                    f = space.brdf(z, mc, corr)
+                    curves["albedo"].append(albedo(f))
+                    curves["lobe_width"].append(lobe_width(f))
+                rows.append({"a": ents[i].name, "b": ents[j].name, "properties": _curve_props(curves), "path": info})
+        out["all_pairs"] = _count(rows, len(rows))
+    if "released" in which:
+        ref = ReferenceModel()
+        names = [m for m in ref.names if not is_epfl(m)]
+        rng = np.random.default_rng(seed)  # the same pairs as released_pairs
+        rel = []
+        for _ in range(n_released):
+            a, b = rng.choice(len(names), 2, replace=False)
+            t0 = time.perf_counter()
+            Z, info = appearance_path(space, ref.latent(names[a]), ref.latent(names[b]))
+            info["seconds"] = round(time.perf_counter() - t0, 1)
+            seconds.append(info["seconds"])
+            curves = {"albedo": [], "lobe_width": []}
+            for t in ts:
+                f = space.brdf(path_point(Z, t))
+                curves["albedo"].append(albedo(f))
+                curves["lobe_width"].append(lobe_width(f))
+            rel.append({"a": names[a], "b": names[b], "properties": _curve_props(curves), "path": info})
+        out["released_pairs"] = _count(rel, n_released, {"seed": seed})
+    out["seconds_per_path"] = {"mean": round(float(np.mean(seconds)), 1), "min": min(seconds), "max": max(seconds),
+                               "paths": len(seconds), "total": round(float(np.sum(seconds)), 1)}
+    out["loadavg_after"] = [round(x, 2) for x in os.getloadavg()]
+    return out
+
+
 def diagnostics(arc, space):
     """Is a failed pair the decoder's or the measure's? (1) the lobe width's profile grid: 401 nodes
     against 4,001; (2) the albedo quadrature: 16 x 16 nodes against 64 x 64; (3) the released
@@ -474,6 +565,39 @@ def markdown(res) -> str:
               "", _pairs_line(f"Geodesic, the same random pairs of the released latents (seed "
                               f"{g['released_pairs']['seed']})", g["released_pairs"]),
               "", f"({g['seconds']} s for the {3 + g['all_pairs']['pairs'] + g['released_pairs']['pairs']} paths.)"]
+    if "appearance" in res:
+        g = res["appearance"]
+        L += ["", "## Blends along the appearance path (`brdfz.edit.appearance`, the same pairs)", "",
+              f"The geodesic of linear f_r cos theta_i at the albedo quadrature's 1,578 directions, the directional "
+              f"albedo a(wo) per channel (weight {g.get('albedo_weight', 1):g}) and its mean luminance, the "
+              f"brightness measured here (weight {g.get('brightness_weight', 300):g}): the metric includes the albedo "
+              f"measured, not the "
+              f"lobe width. Render steps: RMS difference of consecutive linear thumbnails, max / mean (not in the "
+              f"metric)."]
+        if "chosen" in g:
+            L += ["", "| pair | path energy line -> path | iterations | s | albedo monotone | albedo max/mean step "
+                  "| lobe width monotone | lobe max/mean step | passes | render max/mean step: line, path |",
+                  "|---|---|---:|---:|---|---:|---|---:|---|---|"]
+            for r in g["chosen"]:
+                a, w = r["properties"]["albedo"], r["properties"]["lobe_width"]
+                L.append(f"| {r['a']} -> {r['b']} | {r['path']['energy_line']:.4g} -> {r['path']['energy']:.4g} | "
+                         f"{r['path']['iterations']} | {r['path']['seconds']} | {a['monotone']} | "
+                         f"{a['max_step_over_mean']} | {w['monotone']} | {w['max_step_over_mean']} | {r['passes']} | "
+                         f"{r['render_steps_line']['max_step_over_mean']}, {r['render_steps']['max_step_over_mean']} |")
+            for r in g["chosen"]:
+                L += _curve_table(r, f"{r['a']} -> {r['b']}, appearance path (`{r['strip']}`):")
+        if "all_pairs" in g:
+            L += ["", _pairs_line("Appearance path, all pairs of the encoded inputs", g["all_pairs"])]
+        if "released_pairs" in g:
+            L += ["", _pairs_line(f"Appearance path, the same random pairs of the released latents (seed "
+                                  f"{g['released_pairs']['seed']})", g["released_pairs"])]
+        for key in ("seconds_per_path", "seconds_per_path_released"):
+            sp = g.get(key)
+            if sp:
+                L += ["", f"Seconds per path{' (released pairs)' if key.endswith('released') else ''}: mean "
+                          f"{sp['mean']}, {sp['min']} - {sp['max']} ({sp['paths']} paths, {sp['total']} s)"
+                      + (f"; load average before {g['loadavg_before']}, after {g['loadavg_after']} (2 shared cores)"
+                         if "loadavg_before" in g and key == "seconds_per_path" else "") + "."]
     if "diagnostics" in res:
         d = res["diagnostics"]
         L += ["", "## Diagnostics: the decoder's or the measures'?", "",
@@ -584,6 +708,15 @@ def main():
         res["released_pairs"] = released_pairs(space)
     if "geodesic" in parts:
         res["geodesic"] = geodesic_part(arc, space, scene, exposure, strips)
+    which = [w for w, p in (("chosen", "appearance"), ("all", "appearance"), ("released", "appearance-released"))
+             if p in parts]
+    if which:
+        prev = res.get("appearance", {})
+        new = appearance_part(arc, space, scene, exposure, strips, which)
+        if "appearance" not in parts and prev:  # only the released pairs: keep the other half
+            new = {**prev, "released_pairs": new["released_pairs"],
+                   "seconds_per_path_released": new["seconds_per_path"]}
+        res["appearance"] = new
     if "diagnostics" in parts:
         res["diagnostics"] = diagnostics(arc, space)
     if "traits" in parts:

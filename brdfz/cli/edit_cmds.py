@@ -77,9 +77,12 @@ def _report(output, entry, archive, quiet, as_json, extra=None):
               help="Two inputs: the blend (1 - t) A + t B (default 0.5; outside [0, 1] extrapolates).")
 @click.option("-w", "--weights", default=None,
               help="Comma-separated weights, one per input (normalized to sum 1; default: equal).")
-@click.option("--path", "path", type=click.Choice(["line", "geodesic"]), default="line", show_default=True,
+@click.option("--path", "path", type=click.Choice(["line", "geodesic", "appearance"]), default="line",
+              show_default=True,
               help="line: the paper's straight latent blend; geodesic (two inputs, t in [0, 1]): the latent at t "
-                   "along the shortest path measured in the decoder's output (slower: tens of seconds).")
+                   "along the shortest path measured in the decoder's mapped output; appearance (two inputs, t in "
+                   "[0, 1]): the shortest path measured in what a viewer sees (linear f_r cos theta_i and the "
+                   "directional albedo), so brightness changes evenly (slower: about a minute).")
 @click.option("--name", "entry_name", default="mix", show_default=True, help="Name of the new entry.")
 @force_option
 @quiet_option

@@ -44,30 +44,23 @@ def probe_directions():
     return q.theta_h[ok], q.theta_d[ok], q.phi_d[ok]
 
 
-def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATIONS):
-    """(Z, info): ``nodes`` latents from za to zb (rows) along a discrete geodesic of ``space``.
+def _solve(F, za, zb, nodes: int, iterations: int):
+    """Discrete geodesic of the outputs ``F(k, z)`` (path node k = 0 ... nodes - 1): (Z, info).
 
-    ``info``: the path energy of the straight line and of the result, and the iterations used.
+    Levenberg-Marquardt on the residuals F(k + 1, z_{k+1}) - F(k, z_k) from the straight line, with
+    forward-difference Jacobians; a node's output may depend on its index (the correction of the
+    entries blends linearly in t, so node k decodes with the correction at t = k / (nodes - 1)).
     """
-    za, zb = np.asarray(za, np.float64).ravel(), np.asarray(zb, np.float64).ravel()
-    if nodes < 3:
-        raise BrdfzError("a geodesic needs at least 3 nodes")
-    th, td, pd = probe_directions()
-    scale = 1.0 / np.sqrt(th.size * 3)
-
-    def F(z):
-        return np.asarray(space._mapped(np.asarray(z, np.float32), th, td, pd), np.float64).ravel() * scale
-
     D, m = za.size, nodes - 2
     ts = np.linspace(0.0, 1.0, nodes)[1:-1, None]
     X = (1 - ts) * za + ts * zb
-    FA, FB = F(za), F(zb)
+    FA, FB = F(0, za), F(nodes - 1, zb)
 
     def energy_of(Fs):
         full = [FA, *Fs, FB]
         return (nodes - 1) * sum(float(np.sum((full[k + 1] - full[k]) ** 2)) for k in range(nodes - 1))
 
-    Fs = [F(x) for x in X]
+    Fs = [F(i + 1, x) for i, x in enumerate(X)]
     e_line = e = energy_of(Fs)
     lam, used = 1e-3, 0
     for used in range(1, iterations + 1):
@@ -77,7 +70,7 @@ def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATION
             for d in range(D):
                 zp = X[i].copy()
                 zp[d] += STEP
-                cols.append((F(zp) - Fs[i]) / STEP)
+                cols.append((F(i + 1, zp) - Fs[i]) / STEP)
             J.append(np.stack(cols, 1))
         full = [FA, *Fs, FB]
         r = [full[k + 1] - full[k] for k in range(nodes - 1)]  # r_k depends on +node k+1, -node k
@@ -97,7 +90,7 @@ def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATION
             A = H + lam * np.diag(np.diag(H) + 1e-12)
             step = np.linalg.solve(A, -g).reshape(m, D)
             Xn = X + step
-            Fn = [F(x) for x in Xn]
+            Fn = [F(i + 1, x) for i, x in enumerate(Xn)]
             en = energy_of(Fn)
             if en < e:
                 improved = True
@@ -111,6 +104,24 @@ def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATION
             break
     Z = np.vstack([za, X, zb])
     return Z, {"energy_line": round(e_line, 6), "energy": round(e, 6), "iterations": used}
+
+
+def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATIONS):
+    """(Z, info): ``nodes`` latents from za to zb (rows) along a discrete geodesic of ``space``'s
+    mapped output (the decoder's raw values at ``probe_directions``).
+
+    ``info``: the path energy of the straight line and of the result, and the iterations used.
+    """
+    za, zb = np.asarray(za, np.float64).ravel(), np.asarray(zb, np.float64).ravel()
+    if nodes < 3:
+        raise BrdfzError("a geodesic needs at least 3 nodes")
+    th, td, pd = probe_directions()
+    scale = 1.0 / np.sqrt(th.size * 3)
+
+    def F(k, z):
+        return np.asarray(space._mapped(np.asarray(z, np.float32), th, td, pd), np.float64).ravel() * scale
+
+    return _solve(F, za, zb, nodes, iterations)
 
 
 def path_point(Z, t: float) -> np.ndarray:

@@ -20,6 +20,7 @@ from ..errors import BrdfzError
 from .space import model_key, model_label
 
 MIX_SOURCE = "brdfz"
+PATHS = ("line", "geodesic", "appearance")
 
 
 def require_latent(entry, what: str):
@@ -100,8 +101,9 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
 
     Weights outside [0, 1] (t < 0 or t > 1) extrapolate along the line between the materials.
     ``path="geodesic"`` (two inputs, t = weights[1] in [0, 1]): the latent at t along the discrete
-    geodesic of the decoder's output (``brdfz.edit.geodesic``) instead of the line; ``archive``
-    may hold the decoder.
+    geodesic of the decoder's mapped output (``brdfz.edit.geodesic``) instead of the line;
+    ``path="appearance"``: along the geodesic of linear, cosine-weighted reflectance and the
+    directional albedo (``brdfz.edit.appearance``); ``archive`` may hold the decoder.
     """
     from ..archive import LatentEntry
 
@@ -118,16 +120,22 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
             raise BrdfzError(f"entries {first.name!r} and {e.name!r} have latents of {first.dim} and {e.dim} values")
     w = np.asarray(weights, np.float64)
     z, corr, mean_cos = blend(entries, w)
-    if path not in ("line", "geodesic"):
-        raise BrdfzError(f"unknown blend path {path!r} (line or geodesic)")
+    if path not in PATHS:
+        raise BrdfzError(f"unknown blend path {path!r} ({', '.join(PATHS)})")
     path_info = None
-    if path == "geodesic":
+    if path != "line":
         from .geodesic import geodesic_path, path_point
         from .space import space_for_entry
 
         if len(entries) != 2:
-            raise BrdfzError(f"a geodesic blend takes two inputs, got {len(entries)}")
-        Z, path_info = geodesic_path(space_for_entry(first, archive), first.z, entries[1].z)
+            raise BrdfzError(f"a {path} blend takes two inputs, got {len(entries)}")
+        space = space_for_entry(first, archive)
+        if path == "geodesic":
+            Z, path_info = geodesic_path(space, first.z, entries[1].z)
+        else:
+            from .appearance import entries_path
+
+            Z, path_info = entries_path(entries, space)
         z = path_point(Z, float(w[1]))
     formats = {e.metadata.get("source_format", "") for e in entries}
     fmt = formats.pop() if len(formats) == 1 else ""  # a common source format is kept
@@ -135,8 +143,9 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
             "description": "blend of " + ", ".join(f"{x:.4g} x {e.name}" for x, e in zip(w, entries)),
             "extra": {"mix": {"inputs": [e.name for e in entries], "weights": [float(f"{x:.6g}") for x in w]}}}
     if path_info is not None:
-        meta["extra"]["mix"]["path"] = "geodesic"
-        meta["description"] += " along the decoder's geodesic"
+        meta["extra"]["mix"]["path"] = path
+        meta["description"] += {"geodesic": " along the decoder's geodesic",
+                                "appearance": " along the appearance geodesic"}[path]
     dtypes = {getattr(e, "dtype", "float32") for e in entries}
     like = first if len(dtypes) == 1 else None
     return LatentEntry(name, z, first.model_hash, first.model_name, meta, **_entry_kwargs(like, corr, mean_cos))
