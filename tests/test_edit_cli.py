@@ -111,6 +111,29 @@ def test_mix_along_the_geodesic_halves_the_path_in_the_decoders_output(work):
     assert not (work / "g3.brdfz").exists()
 
 
+def test_mix_along_the_appearance_path_is_halfway_in_brightness(work):
+    """--path appearance: its steps are equal in brightness (the mean luminance of the directional
+    albedo is a coordinate of its metric), so t = 0.5 is halfway between the ends' brightness."""
+    from brdfz.edit.albedo import directional_albedo
+
+    a, b = work / "lambert-white.brdfz", work / "ggx-red-plastic.brdfz"
+    mid = work / "appearance.brdfz"
+    r = run("mix", a, b, "-t", 0.5, "--path", "appearance", "-o", mid, "--json")
+    assert r.exit_code == 0, r.output
+    space, _ = space_and_entry(a)
+
+    def bright(path):
+        return directional_albedo(space.entry_brdf(read_archive(str(path)).latents()[0])).mean_luminance
+
+    ba, bb, bm = bright(a), bright(b), bright(mid)
+    assert abs(bm - 0.5 * (ba + bb)) < 0.1 * abs(ba - bb), (ba, bm, bb)
+    assert read_archive(str(mid))["mix"].metadata["extra"]["mix"]["path"] == "appearance"
+    one_line_error(brdfz("mix", a, b, work / "beckmann-gray-rough.brdfz", "--path", "appearance",
+                         "-o", work / "a3.brdfz"), "an appearance blend takes two inputs")
+    one_line_error(brdfz("mix", a, b, "-t", "-0.2", "--path", "appearance", "-o", work / "a3.brdfz"), "t in [0, 1]")
+    assert not (work / "a3.brdfz").exists()
+
+
 def test_mix_of_three_entries_of_a_library_with_weights(work):
     lib = work / "lib.brdfz"
     out = work / "mix3.brdfz"

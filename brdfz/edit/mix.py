@@ -127,8 +127,10 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
         from .geodesic import geodesic_path, path_point
         from .space import space_for_entry
 
+        article = "an" if path[0] in "aeiou" else "a"
         if len(entries) != 2:
-            raise BrdfzError(f"a {path} blend takes two inputs, got {len(entries)}")
+            raise BrdfzError(f"{article} {path} blend takes two inputs, got {len(entries)}")
+        path_point(np.zeros((2, 1)), float(w[1]))  # t in [0, 1], checked before the path is solved
         space = space_for_entry(first, archive)
         if path == "geodesic":
             Z, path_info = geodesic_path(space, first.z, entries[1].z)
