@@ -14,7 +14,11 @@
    after seeing results, and every pair of the 7 inputs and 30 random pairs of the
    released latents are reported too. ``--parts geodesic``: the same pairs along a geodesic of
    the decoder's pull-back metric (``brdfz.edit.geodesic``) instead of the straight line;
-   ``--parts diagnostics``: the checks that the failures are the decoder's, not the measures'.
+   ``--parts diagnostics``: the checks that the failures are the decoder's, not the measures';
+   ``--parts appearance`` (the 3 pairs and every pair of the 7 inputs), ``appearance-chosen`` (the
+   3 pairs) and ``appearance-released`` (the 30 released pairs): along the appearance path
+   (``brdfz.edit.appearance``, the geodesic of what a viewer sees), with seconds per path;
+   ``--brightness-weight 0``: the same without its brightness coordinate (an ablation).
 3. Trait edits: 5 traits x 5 materials, +0.5 along the unit direction; the measured property that
    the trait names (chosen before measuring: bright -> albedo up, glossy -> lobe width down,
    rough -> lobe width up, matte -> specular contrast down, diffred -> diffuse red share up)
@@ -236,7 +240,7 @@ def render_steps(thumb_linear, mask) -> dict:
 
 
 def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"), seed: int = 0,
-                    n_released: int = 30):
+                    n_released: int = 30, brightness_weight=None):
     """Blend smoothness along the appearance path (``brdfz.edit.appearance``: the geodesic of linear
     f_r cos theta_i at the albedo quadrature and of the directional albedo): the 3 pairs (curves,
     strips, and the rendered steps of the line for comparison), every pair of the 7 inputs, and the
@@ -249,14 +253,15 @@ def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"
     from brdfz.edit.mix import blend
 
     ts = np.linspace(0, 1, STEPS)
-    out = {"albedo_weight": ALBEDO_WEIGHT, "brightness_weight": BRIGHTNESS_WEIGHT,
+    nu = BRIGHTNESS_WEIGHT if brightness_weight is None else float(brightness_weight)
+    out = {"albedo_weight": ALBEDO_WEIGHT, "brightness_weight": nu,
            "loadavg_before": [round(x, 2) for x in os.getloadavg()]}
     seconds = []
     if "chosen" in which:
         chosen = []
         for a, b in PAIRS:
             t0 = time.perf_counter()
-            blends, info = appearance_blends([arc[a], arc[b]], ts, space)
+            blends, info = appearance_blends([arc[a], arc[b]], ts, space, brightness_weight=nu)
             info["seconds"] = round(time.perf_counter() - t0, 1)
             seconds.append(info["seconds"])
             curve, thumbs, lin, lin_line = [], [], [], []
@@ -269,7 +274,7 @@ def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"
                 zl, cl, ml = blend([arc[a], arc[b]], [1 - t, t])
                 lin_line.append(scene.render(space.brdf(zl, ml, cl)))
             props = _curve_props({p: [c[p] for c in curve] for p in ("albedo", "lobe_width")})
-            strip = f"appearance-{a}--{b}.png"
+            strip = f"appearance{'' if nu == BRIGHTNESS_WEIGHT else f'-nu{nu:g}'}-{a}--{b}.png"
             with open(os.path.join(out_dir, strip), "wb") as fh:
                 fh.write(png_bytes(side_by_side(*thumbs)))
             chosen.append({"a": a, "b": b, "curve": curve, "properties": props, "strip": strip, "path": info,
@@ -283,7 +288,7 @@ def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"
         for i in range(len(ents)):
             for j in range(i + 1, len(ents)):
                 t0 = time.perf_counter()
-                blends, info = appearance_blends([ents[i], ents[j]], ts, space)
+                blends, info = appearance_blends([ents[i], ents[j]], ts, space, brightness_weight=nu)
                 info["seconds"] = round(time.perf_counter() - t0, 1)
                 seconds.append(info["seconds"])
                 curves = {"albedo": [], "lobe_width": []}
@@ -301,7 +306,7 @@ def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"
         for _ in range(n_released):
             a, b = rng.choice(len(names), 2, replace=False)
             t0 = time.perf_counter()
-            Z, info = appearance_path(space, ref.latent(names[a]), ref.latent(names[b]))
+            Z, info = appearance_path(space, ref.latent(names[a]), ref.latent(names[b]), brightness_weight=nu)
             info["seconds"] = round(time.perf_counter() - t0, 1)
             seconds.append(info["seconds"])
             curves = {"albedo": [], "lobe_width": []}
@@ -657,6 +662,9 @@ def main():
                     help="Comma-separated parts to run; results merge into an existing NAME.json.")
     ap.add_argument("--explore-only", action="store_true",
                     help="Only time brdfz explore on the 100-entry library (results NAME-explore.json).")
+    ap.add_argument("--brightness-weight", type=float, default=None,
+                    help="--parts appearance*: the weight of the brightness coordinate of the appearance metric "
+                         "(default: brdfz.edit.appearance.BRIGHTNESS_WEIGHT; 0 = the metric without it).")
     ap.add_argument("-f", "--force", action="store_true")
     args = ap.parse_args()
     if args.explore_only:
@@ -695,7 +703,8 @@ def main():
     t_enc = time.perf_counter() - t0
     scene = PointSphere()
     exposure = _exposure([scene.render(space.entry_brdf(e)) for e in arc.latents()], scene.mask)
-    cmd = "python benchmarks/latent_editing.py --name " + args.name + (" --no-refine" if args.no_refine else "")
+    cmd = "python benchmarks/latent_editing.py --name " + args.name + (" --no-refine" if args.no_refine else "") \
+        + (f" --brightness-weight {args.brightness_weight:g}" if args.brightness_weight is not None else "")
     res.update({"name": args.name, "model": runtime.name, "command": cmd,
                 "inputs": {"library": os.path.relpath(os.path.join(CACHE, os.path.basename(
                     inputs_library(False, not args.no_refine))), REPO), "refine": not args.no_refine,
@@ -708,12 +717,12 @@ def main():
         res["released_pairs"] = released_pairs(space)
     if "geodesic" in parts:
         res["geodesic"] = geodesic_part(arc, space, scene, exposure, strips)
-    which = [w for w, p in (("chosen", "appearance"), ("all", "appearance"), ("released", "appearance-released"))
-             if p in parts]
+    which = [w for w, ps in (("chosen", ("appearance", "appearance-chosen")), ("all", ("appearance",)),
+                             ("released", ("appearance-released",))) if parts & set(ps)]
     if which:
         prev = res.get("appearance", {})
-        new = appearance_part(arc, space, scene, exposure, strips, which)
-        if "appearance" not in parts and prev:  # only the released pairs: keep the other half
+        new = appearance_part(arc, space, scene, exposure, strips, which, brightness_weight=args.brightness_weight)
+        if "appearance" not in parts and "appearance-chosen" not in parts and prev:  # keep the other half
             new = {**prev, "released_pairs": new["released_pairs"],
                    "seconds_per_path_released": new["seconds_per_path"]}
         res["appearance"] = new

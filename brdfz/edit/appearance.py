@@ -15,16 +15,22 @@ material is "seen" through two kinds of output, both linear in f_r cos theta_i:
   unit radiance; RGB. Where a highlight is, how sharp and how coloured.
 - a(wo) = sum_j c_j: the same view under a uniform white sky, i.e. the directional albedo per
   outgoing angle and channel (27 values), weighted by sqrt(ALBEDO_WEIGHT).
+- b = the luminance of a(wo) averaged over the outgoing angles: how bright the material looks
+  overall, weighted by sqrt(BRIGHTNESS_WEIGHT). This is exactly the benchmark's brightness measure
+  (``brdfz.edit.measure.albedo``): the metric includes the property measured, on purpose (equal
+  steps in it are what "changes evenly in brightness" means); the lobe width is not in it.
 
-The albedo is a linear function of the c_j (their sum), so adding it changes the metric, not what
-is evaluated: G = I + ALBEDO_WEIGHT S^T S on the c_j (S sums them per outgoing angle), which
-charges a change of brightness more than a redistribution of the same light. The discrete path
-energy (n - 1) sum_k |y_{k+1} - y_k|^2 is smallest for equal steps in y, and a path going darker
-than both ends spends length in a(wo) that a monotone one does not, so the minimizer tends to a
-brightness that changes evenly and monotonically. The benchmark's brightness measure
-(``brdfz.edit.measure.albedo``, the luminance of a(wo) averaged over the outgoing angles) is a
-linear function of these outputs: the metric includes the property measured, on purpose (it is
-what "changes evenly in brightness" means), and the lobe width is not in it.
+a and b are linear functions of the c_j (sums), so adding them changes the metric, not what is
+evaluated: G = I + mu S^T S + nu s s^T on the c_j (S sums them per outgoing angle, s is the
+luminance-weighted mean of the sums), which charges a change of brightness more than a
+redistribution of the same light. The discrete path energy (n - 1) sum_k |y_{k+1} - y_k|^2 is
+smallest for equal steps in y, and a path going darker (or brighter) than both ends spends length
+in b that a monotone one does not, so the minimizer tends to a brightness that changes evenly and
+monotonically. Without b (nu = 0) the 27 albedo values alone did not keep the overall brightness
+monotone on blue-fabric -> specular-violet-phenolic, two materials of nearly equal brightness whose
+albedo differs per angle and channel (``benchmarks/latent_editing.py --brightness-weight 0``):
+nu = 300 (b then outweighs the 27 albedo values of a uniform change about 11 times) was the one
+value tried after that, chosen on that pair (README, "Editing and exploring materials").
 
 Each node decodes with the entries' corrections blended at its t (as the line blends them), so
 the path is measured in the materials ``brdfz mix`` writes. Solved as the mapped geodesic is
