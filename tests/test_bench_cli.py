@@ -192,7 +192,7 @@ def test_bench_with_no_arguments_is_a_labelled_demo(tmp_path, capsys, monkeypatc
     j = tmp_path / "r.json"
     code, out, err = run(["bench", "--methods", "npf", "--json", str(j)] + FAST, capsys)
     assert code == 0, err
-    assert "a demo on 4 embedded analytic materials" in err and "understate" in err and "README" in err
+    assert "a demo on 3 embedded analytic materials" in err and "understate" in err and "README" in err
     report = json.loads(j.read_text())
     assert [m["name"] for m in report["materials"]] == list(DEMO_MATERIALS)
     assert set(DEMO_METHODS[0].split(",")) == {"npf", "pca-k5", "brdfz-latent", "brdfz-mainnet"}

@@ -14,8 +14,10 @@ def register(cli: click.Group) -> None:
     cli.add_command(bench)
 
 
-# The no-argument run: one material of each analytic family, the methods a user compares.
-DEMO_MATERIALS = ("lambert-terracotta", "ggx-red-plastic", "beckmann-gray-rough", "ggx-gold")
+# The no-argument run: a diffuse, a glossy dielectric and a metal, the methods a user compares.
+# Three, not four: with a second dielectric the run took 95-136 s on 2 idle cores (2026-12-16),
+# too close to the 2 minutes a first run should take.
+DEMO_MATERIALS = ("lambert-terracotta", "ggx-red-plastic", "ggx-gold")
 DEMO_METHODS = ("npf,pca-k5,brdfz-latent,brdfz-mainnet",)
 DEMO_NOTE = (
     "brdfz bench with no FILES: a demo on {n} embedded analytic materials ({names}), rendered as\n"
