@@ -162,6 +162,28 @@ def disagreements(mrows, prows, materials, methods, envs):
                    f"lower in {int((v < 0).sum())} of {len(v)}; most lower {lo[0]:+.2f} ({lo[1]}, {lo[2]}), "
                    f"most higher {hi[0]:+.2f} ({hi[1]}, {hi[2]}); below Mitsuba's noise floor in {len(floor)}, "
                    f"above the reference-table row in {len(reft)}")
+    tpairs = [(mat, e) for mat, e in pairs if all("mitsuba_table_ref_psnr" in mrows[(mat, m)] for m in methods)]
+    if tpairs:  # Mitsuba scored against the project's reference (its table through the plugin)
+        def rank(rows, key, mat, e):
+            return np.argsort([-rows[(mat, m)][key][e] for m in methods]).tolist()
+
+        n_mats = len({mat for mat, _ in tpairs})
+        out += ["", f"Mitsuba against the project's reference (the file's MERL table through the plugin, seed 0; "
+                    f"`mitsuba_table_ref_psnr`, {n_mats} materials, {len(tpairs)} pairs):", ""]
+        if len(methods) >= 2:
+            same_p = sum(rank(mrows, "mitsuba_table_ref_psnr", mat, e) == rank(prows, "psnr", mat, e)
+                         for mat, e in tpairs)
+            same_m = sum(rank(mrows, "mitsuba_table_ref_psnr", mat, e) == rank(mrows, "psnr", mat, e)
+                         for mat, e in tpairs)
+            out.append(f"- same ranking as the project renderer: {same_p} of {len(tpairs)}; as Mitsuba against "
+                       f"the original file: {same_m} of {len(tpairs)}")
+        for m in methods:
+            t = np.array([mrows[(mat, m)]["mitsuba_table_ref_psnr"][e] for mat, e in tpairs])
+            pj = np.array([prows[(mat, m)]["psnr"][e] for mat, e in tpairs])
+            fi = np.array([mrows[(mat, m)]["psnr"][e] for mat, e in tpairs])
+            out.append(f"- {m}: mean {t.mean():.2f} dB (against the file: {fi.mean():.2f}, project renderer: "
+                       f"{pj.mean():.2f}); against the table - project: mean {np.mean(t - pj):+.2f}, "
+                       f"range {np.min(t - pj):+.2f} .. {np.max(t - pj):+.2f}")
     return out
 
 

@@ -6,7 +6,10 @@ the Mitsuba bench renders (reference and reconstructions) is also rendered by th
 (``brdfz.bench.render.LitSphere``: 512 median-cut lights, MERL floor lookup, the same resolution),
 so each method row of the JSON gets ``project_psnr`` for the very entry that Mitsuba scored (no
 second encoding, whose result could differ). The project reference of an RGL file is, as in the
-project bench, the file's table at the MERL bin centres.
+project bench, the file's table at the MERL bin centres. With ``--table-reference`` each method row
+also gets ``mitsuba_table_ref_psnr``: its Mitsuba image against Mitsuba's render of that same
+table (the project's reference, through the plugin, seed 0), i.e. Mitsuba scoring against the
+project renderer's reference, which separates the choice of reference from the choice of renderer.
 
     python benchmarks/mitsuba_bench_rgl.py /work/shared/data/rgl/*.bsdf --outdir DIR -- \\
         --renderer mitsuba --spp 64 --envmap default --envmap grace.exr --envmap uffizi.exr \\
@@ -27,12 +30,12 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def _patch():
+def _patch(table_reference=False):
     """Wrap brdfz.mitsuba.bench's scenes: each render also goes through the project renderer."""
     import brdfz.mitsuba.bench as mb
     from brdfz.bench.render import LitSphere, psnr
 
-    log: list = []  # (material, env, psnr) of each reconstruction, in render order
+    log: list = []  # (material, env, psnr, psnr against Mitsuba's table reference) per reconstruction
 
     class Both(mb.MitsubaSphere):
         def __init__(self, envmap, resolution, *args, **kw):
@@ -44,12 +47,16 @@ def _patch():
         def render_reference(self, material, flat):
             self.material = material.name
             self.project_ref = self.project.render(flat)
-            return super().render_reference(material, flat)
+            ref = super().render_reference(material, flat)
+            self.table_ref = self._render(self._table_bsdf(flat), self.seed) if table_reference else None
+            return ref
 
         def render(self, table, reference_valid=None):
             img = self.project.render(table, reference_valid)
-            log.append((self.material, self.envmap.name, psnr(self.project_ref, img, self.project.sphere.mask)))
-            return super().render(table, reference_valid)
+            out = super().render(table, reference_valid)
+            log.append((self.material, self.envmap.name, psnr(self.project_ref, img, self.project.sphere.mask),
+                        psnr(self.table_ref, out, self.sphere.mask) if self.table_ref is not None else None))
+            return out
 
     def scenes(envmaps, resolution, spp=mb.DEFAULT_SPP, variant=None, log=None):
         return [Both(env, resolution, spp, 0, variant, log) for env in envmaps]
@@ -62,12 +69,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("files", nargs="+")
     ap.add_argument("--outdir", required=True)
+    ap.add_argument("--table-reference", action="store_true", help="also score against Mitsuba's table reference")
     argv = sys.argv[1:]
     cut = argv.index("--") if "--" in argv else len(argv)
     a = ap.parse_args(argv[:cut])
     bargs = argv[cut + 1:]  # after --: the brdfz bench options
     os.makedirs(a.outdir, exist_ok=True)
-    log = _patch()
+    log = _patch(a.table_reference)
     from brdfz.cli.main import cli
 
     for path in a.files:
@@ -93,8 +101,11 @@ def main():
             raise SystemExit(f"{name}: {len(log)} project renders for {len(rows)} rows x {len(envs)} environments")
         for i, r in enumerate(rows):
             part = log[i * len(envs):(i + 1) * len(envs)]
-            assert all(m == r["material"] for m, _, _ in part) and [e for _, e, _ in part] == envs
-            r["project_psnr"] = {e: round(float(v), 4) if np.isfinite(v) else None for _, e, v in part}
+            assert all(x[0] == r["material"] for x in part) and [x[1] for x in part] == envs
+            r["project_psnr"] = {e: round(float(v), 4) if np.isfinite(v) else None for _, e, v, _ in part}
+            if a.table_reference:
+                r["mitsuba_table_ref_psnr"] = {e: round(float(v), 4) if np.isfinite(v) else None
+                                               for _, e, _, v in part}
         rep["command_wrapper"] = "python benchmarks/mitsuba_bench_rgl.py (project_psnr: the same entries " \
                                  "through brdfz.bench.render.LitSphere, 512 lights)"
         rep["wall_s"] = round(time.time() - t0, 1)
