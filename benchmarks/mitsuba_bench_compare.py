@@ -116,6 +116,11 @@ def main():
             cells.append((f"{np.mean(mv):.2f}" + (f" / {np.mean(pv):.2f}" if pv else "") + n) if mv else "")
         if any(cells):
             out.append(f"| {m} | " + " | ".join(cells) + " |")
+    if len(methods) == 2 and all(sums[m][e][1] for m in methods for e in envs):
+        a_, b_ = methods
+        out.append(f"| {a_} - {b_} | " + " | ".join(
+            f"{np.mean(sums[a_][e][0]) - np.mean(sums[b_][e][0]):+.2f} / "
+            f"{np.mean(sums[a_][e][1]) - np.mean(sums[b_][e][1]):+.2f}" for e in envs) + " |")
     out += disagreements(mrows, prows, materials, methods, envs)
     for spec in a.check:
         path, crows = load_check(spec, envs)

@@ -14,7 +14,8 @@ project renderer's reference, which separates the choice of reference from the c
     python benchmarks/mitsuba_bench_rgl.py /work/shared/data/rgl/*.bsdf --outdir DIR -- \\
         --renderer mitsuba --spp 64 --envmap default --envmap grace.exr --envmap uffizi.exr \\
         --methods brdfz-latent,brdfz-mainnet
-then ``benchmarks/mitsuba_bench_compare.py DIR/*.json --project-from-rows --out REPORT.md``.
+    python benchmarks/mitsuba_bench_rgl.py --merge DIR OUT.json     # the per-file reports as {"reports": [...]}
+then ``benchmarks/mitsuba_bench_compare.py OUT.json --project rows --out REPORT.md``.
 """
 
 from __future__ import annotations
@@ -65,7 +66,23 @@ def _patch(table_reference=False):
     return log
 
 
+def merge(folder, out):
+    import glob
+
+    reps = []
+    for p in sorted(glob.glob(os.path.join(folder, "*.json"))):
+        with open(p) as f:
+            reps.append(json.load(f))
+    with open(out, "w") as f:
+        json.dump({"reports": reps}, f, indent=1)
+    print(f"{out}: {len(reps)} reports, {sum(r['wall_s'] for r in reps):.1f} s in all, load average "
+          f"{min(float(x[0]) for r in reps for x in r['loadavg_before_after']):.2f}-"
+          f"{max(float(x[0]) for r in reps for x in r['loadavg_before_after']):.2f}", file=sys.stderr)
+
+
 def main():
+    if sys.argv[1:2] == ["--merge"]:
+        return merge(sys.argv[2], sys.argv[3])
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("files", nargs="+")
     ap.add_argument("--outdir", required=True)
