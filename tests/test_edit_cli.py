@@ -113,7 +113,8 @@ def test_mix_along_the_geodesic_halves_the_path_in_the_decoders_output(work):
 
 def test_mix_along_the_appearance_path_is_halfway_in_brightness(work):
     """--path appearance: its steps are equal in brightness (the mean luminance of the directional
-    albedo is a coordinate of its metric), so t = 0.5 is halfway between the ends' brightness."""
+    albedo is a coordinate of its metric), so t = 0.5 is halfway between the ends' brightness (the
+    line's midpoint is not: 0.274 between 0.646 and 0.146, a quarter of the range off)."""
     from brdfz.edit.albedo import directional_albedo
 
     a, b = work / "lambert-white.brdfz", work / "ggx-red-plastic.brdfz"
