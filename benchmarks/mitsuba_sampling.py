@@ -52,6 +52,25 @@ def rmse(imgs, ref, mask):
     return float(np.sqrt(np.mean([np.mean((i[mask] - ref[mask]) ** 2) for i in imgs])))
 
 
+def where_the_error_is(imgs_t, imgs_c, ref, mask) -> dict:
+    """Where the RMSE comes from: the gain over the dimmer half of the pixels (by reference
+    luminance), the gain in relative MSE (each pixel's squared error over its reference value
+    squared, plus 1% of the mean's square), and the share of the cosine MSE in the brightest 5%."""
+    lum = ref[mask] @ np.array([0.2126, 0.7152, 0.0722])
+    dim = lum <= np.median(lum)
+    bright = lum >= np.quantile(lum, 0.95)
+    denom = (lum ** 2 + 0.01 * lum.mean() ** 2)[:, None]
+
+    def per_pixel(imgs):
+        return np.mean([(i[mask] - ref[mask]) ** 2 for i in imgs], axis=0)
+
+    et, ec = per_pixel(imgs_t), per_pixel(imgs_c)
+    return {"ratio_equal_spp_dim_half": float(np.sqrt(ec[dim].mean() / et[dim].mean())),
+            "ratio_equal_spp_relative": float(np.sqrt((ec / denom).mean() / (et / denom).mean())),
+            "cosine_mse_share_brightest_5pct": float(ec[bright].sum() / ec.sum()),
+            "tabulated_mse_share_brightest_5pct": float(et[bright].sum() / et.sum())}
+
+
 def env_stats(pixels) -> dict:
     """How peaked an environment is: relative variance of a uniform-direction estimate of its mean
     luminance, and the share of its energy in its brightest 1% of solid angle."""
@@ -81,6 +100,7 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=4096)
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--integrator", action="append", choices=["bsdf", "mis"], default=None)
+    ap.add_argument("--entry", action="append", default=None, help="only these entries (repeatable)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     import brdfz.mitsuba as bm
@@ -96,6 +116,8 @@ def main():
     rows = []
     for path in a.archives:
         for e in brdf_entries(read_archive(path)):
+            if a.entry and e.name not in a.entry:
+                continue
             base = {"type": "brdfz", "filename": path, "entry": e.name}
             tab, cos = dict(base, sampling="tabulated"), dict(base, sampling="cosine")
             row = {"file": os.path.basename(path), "entry": e.name, "kind": e.kind}
@@ -123,11 +145,14 @@ def main():
                          "mean_pixel": float(ref[mask].mean())}
                     r["ratio_equal_spp"] = r["rmse_cosine"] / r["rmse_tabulated"]
                     r["ratio_equal_time"] = r["rmse_cosine_equal_time"] / r["rmse_tabulated"]
+                    r.update(where_the_error_is(imgs_t, imgs_c, ref, mask))
                     row[f"{env.name}/{integ}"] = r
                     print(f"{e.name} ({e.kind}) {env.name}/{integ}: tabulated {r['rmse_tabulated']:.4g}, cosine "
                           f"{r['rmse_cosine']:.4g} (x{r['ratio_equal_spp']:.2f}); equal time ({spp_eq} spp) "
                           f"{r['rmse_cosine_equal_time']:.4g} (x{r['ratio_equal_time']:.2f}); ref noise "
-                          f"{r['reference_noise_rmse']:.3g}, tab vs cos ref {r['rmse_reference_tabulated_vs_cosine']:.3g}",
+                          f"{r['reference_noise_rmse']:.3g}, tab vs cos ref {r['rmse_reference_tabulated_vs_cosine']:.3g}; "
+                          f"dim half x{r['ratio_equal_spp_dim_half']:.2f}, relative x{r['ratio_equal_spp_relative']:.2f}, "
+                          f"cosine MSE in the brightest 5% {r['cosine_mse_share_brightest_5pct']:.2f}",
                           file=sys.stderr)
             rows.append(row)
     report = {"command": " ".join(["python"] + sys.argv), "variant": variant, "envmaps": [e.name for e in envs],
