@@ -41,3 +41,14 @@ def test_path_point_interpolates_nodes_and_refuses_extrapolation():
     np.testing.assert_allclose(path_point(Z, 0.75), [1.0, 0.5])
     with pytest.raises(BrdfzError):
         path_point(Z, 1.5)
+
+
+@pytest.mark.parametrize("iterations", [1, 3, 20])
+def test_progress_counts_every_iteration_to_the_cap_even_when_the_solver_stops_early(iterations):
+    # The CLI's bar runs to ITERATIONS: the solver reports each iteration it ran and, when it
+    # converges first (this saddle converges in fewer than 20), the ones it did not need.
+    seen = []
+    _, info = geodesic_path(toy_space(), np.array([1.0, 0.5]), np.array([-0.5, -1.0]), nodes=5,
+                            iterations=iterations, progress=seen.append)
+    assert sum(seen) == iterations
+    assert seen[:info["iterations"]] == [1] * info["iterations"]

@@ -96,6 +96,7 @@ def mix_cmd(inputs, output, t, weights, path, entry_name, force, quiet, as_json)
     """
     from ..archive import write_archive
     from ..errors import BrdfzError
+    from ..edit.geodesic import ITERATIONS
     from ..edit.mix import mix_entries, mix_weights
 
     if os.path.exists(output) and not force:
@@ -111,7 +112,10 @@ def mix_cmd(inputs, output, t, weights, path, entry_name, force, quiet, as_json)
             raise BrdfzError(f"--weights {weights!r} is not a comma-separated list of numbers") from None
     w = mix_weights(len(picked), t, w)
     try:
-        entry = mix_entries([e for _, e, _ in picked], w, entry_name, path=path, archive=picked[0][0])
+        # A curved path takes tens of seconds: a bar over its solver's iterations (the line: none).
+        with Progress(ITERATIONS, f"solving the {path} path", quiet or path == "line") as bar:
+            entry = mix_entries([e for _, e, _ in picked], w, entry_name, path=path, archive=picked[0][0],
+                                progress=bar.update)
     except BrdfzError as err:
         if err.path is None:
             err = BrdfzError(err.message, ", ".join(p for _, _, p in picked))

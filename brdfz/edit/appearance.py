@@ -81,7 +81,7 @@ def appearance_outputs(space, mean_cos: bool = False, albedo_weight: float = ALB
 
 def appearance_path(space, za, zb, corrections=None, mean_cos: bool = False, nodes: int = NODES,
                     iterations: int = ITERATIONS, albedo_weight: float = ALBEDO_WEIGHT,
-                    brightness_weight: float = BRIGHTNESS_WEIGHT):
+                    brightness_weight: float = BRIGHTNESS_WEIGHT, progress=None):
     """(Z, info): ``nodes`` latents from za to zb along the discrete geodesic of the appearance
     metric. ``corrections``: per-node correction values (or None), as the blend at t = k / (nodes - 1)
     decodes."""
@@ -92,7 +92,7 @@ def appearance_path(space, za, zb, corrections=None, mean_cos: bool = False, nod
     if len(corrections) != nodes:
         raise BrdfzError(f"{len(corrections)} corrections for {nodes} nodes")
     y = appearance_outputs(space, mean_cos, albedo_weight, brightness_weight)
-    Z, info = _solve(lambda k, z: y(z, corrections[k]), za, zb, nodes, iterations)
+    Z, info = _solve(lambda k, z: y(z, corrections[k]), za, zb, nodes, iterations, progress)
     info["metric"] = "appearance"
     info["albedo_weight"] = float(albedo_weight)
     info["brightness_weight"] = float(brightness_weight)

@@ -44,12 +44,13 @@ def probe_directions():
     return q.theta_h[ok], q.theta_d[ok], q.phi_d[ok]
 
 
-def _solve(F, za, zb, nodes: int, iterations: int):
+def _solve(F, za, zb, nodes: int, iterations: int, progress=None):
     """Discrete geodesic of the outputs ``F(k, z)`` (path node k = 0 ... nodes - 1): (Z, info).
 
     Levenberg-Marquardt on the residuals F(k + 1, z_{k+1}) - F(k, z_k) from the straight line, with
     forward-difference Jacobians; a node's output may depend on its index (the correction of the
-    entries blends linearly in t, so node k decodes with the correction at t = k / (nodes - 1)).
+    entries blends linearly in t, so node k decodes with the correction at t = k / (nodes - 1)). ``progress(n)``, if given,
+    hears of each finished iteration (n = 1) and, when the solver stops early, of the unused rest.
     """
     D, m = za.size, nodes - 2
     ts = np.linspace(0.0, 1.0, nodes)[1:-1, None]
@@ -96,17 +97,21 @@ def _solve(F, za, zb, nodes: int, iterations: int):
                 improved = True
                 break
             lam *= 10
+        if progress is not None:
+            progress(1)
         if not improved:
             break
         done = (e - en) < 1e-5 * e
         X, Fs, e, lam = Xn, Fn, en, max(lam / 10, 1e-7)
         if done:
             break
+    if progress is not None and used < iterations:
+        progress(iterations - used)
     Z = np.vstack([za, X, zb])
     return Z, {"energy_line": round(e_line, 6), "energy": round(e, 6), "iterations": used}
 
 
-def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATIONS):
+def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATIONS, progress=None):
     """(Z, info): ``nodes`` latents from za to zb (rows) along a discrete geodesic of ``space``'s
     mapped output (the decoder's raw values at ``probe_directions``).
 
@@ -121,7 +126,7 @@ def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATION
     def F(k, z):
         return np.asarray(space._mapped(np.asarray(z, np.float32), th, td, pd), np.float64).ravel() * scale
 
-    return _solve(F, za, zb, nodes, iterations)
+    return _solve(F, za, zb, nodes, iterations, progress)
 
 
 def path_point(Z, t: float) -> np.ndarray:

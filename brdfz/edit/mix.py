@@ -96,14 +96,15 @@ def _entry_kwargs(like, correction=None, mean_cos: bool = False, block=None) -> 
     return kw
 
 
-def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive=None):
+def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive=None, progress=None):
     """A LatentEntry whose latent is the weighted sum of the inputs' (one model, weights summing to 1).
 
     Weights outside [0, 1] (t < 0 or t > 1) extrapolate along the line between the materials.
     ``path="geodesic"`` (two inputs, t = weights[1] in [0, 1]): the latent at t along the discrete
     geodesic of the decoder's mapped output (``brdfz.edit.geodesic``) instead of the line;
     ``path="appearance"``: along the geodesic of linear, cosine-weighted reflectance and the
-    directional albedo (``brdfz.edit.appearance``); ``archive`` may hold the decoder.
+    directional albedo (``brdfz.edit.appearance``); ``archive`` may hold the decoder. ``progress(n)``
+    counts a curved path's solver iterations (``brdfz.edit.geodesic.ITERATIONS`` in all).
     """
     from ..archive import LatentEntry
 
@@ -133,11 +134,11 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
         path_point(np.zeros((2, 1)), float(w[1]))  # t in [0, 1], checked before the path is solved
         space = space_for_entry(first, archive)
         if path == "geodesic":
-            Z, path_info = geodesic_path(space, first.z, entries[1].z)
+            Z, path_info = geodesic_path(space, first.z, entries[1].z, progress=progress)
         else:
             from .appearance import entries_path
 
-            Z, path_info = entries_path(entries, space)
+            Z, path_info = entries_path(entries, space, progress=progress)
         z = path_point(Z, float(w[1]))
     formats = {e.metadata.get("source_format", "") for e in entries}
     fmt = formats.pop() if len(formats) == 1 else ""  # a common source format is kept
