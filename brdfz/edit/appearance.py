@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import BrdfzError
-from .geodesic import ITERATIONS, NODES, _solve, path_point
+from .geodesic import ITERATIONS, NODES, _solve, blends_along
 
 ALBEDO_WEIGHT = 1.0  # mu in G = I + mu S^T S (the albedo coordinates scaled by sqrt(mu))
 BRIGHTNESS_WEIGHT = 300.0  # nu: weight of the luminance of a(wo) averaged over wo (one coordinate)
@@ -121,11 +121,5 @@ def entries_path(entries, space, nodes: int = NODES, **kw):
 def appearance_blends(entries, ts, space, nodes: int = NODES, **kw):
     """[(z, correction, mean_cos), ...] at each t of ``ts`` along the appearance path between two
     latent entries (the form of ``brdfz.edit.mix.blend``), and the path's info."""
-    from .mix import blend
-
     Z, info = entries_path(entries, space, nodes, **kw)
-    out = []
-    for t in ts:
-        _, corr, mc = blend(entries, [1 - t, t])
-        out.append((path_point(Z, t), corr, mc))
-    return out, info
+    return blends_along(Z, entries, ts), info

@@ -49,8 +49,9 @@ def _solve(F, za, zb, nodes: int, iterations: int, progress=None):
 
     Levenberg-Marquardt on the residuals F(k + 1, z_{k+1}) - F(k, z_k) from the straight line, with
     forward-difference Jacobians; a node's output may depend on its index (the correction of the
-    entries blends linearly in t, so node k decodes with the correction at t = k / (nodes - 1)). ``progress(n)``, if given,
-    hears of each finished iteration (n = 1) and, when the solver stops early, of the unused rest.
+    entries blends linearly in t, so node k decodes with the correction at t = k / (nodes - 1)).
+    ``progress(n)``, if given, hears of each finished iteration (n = 1) and, when the solver stops
+    early, of the unused rest.
     """
     D, m = za.size, nodes - 2
     ts = np.linspace(0.0, 1.0, nodes)[1:-1, None]
@@ -129,11 +130,17 @@ def geodesic_path(space, za, zb, nodes: int = NODES, iterations: int = ITERATION
     return _solve(F, za, zb, nodes, iterations, progress)
 
 
-def path_point(Z, t: float) -> np.ndarray:
-    """The latent at parameter t in [0, 1] of a path of equally spaced (in t) nodes ``Z``."""
+def check_path_t(t: float) -> float:
+    """t as a float, or BrdfzError unless it is in [0, 1] (a curved path does not extrapolate)."""
     t = float(t)
     if not 0.0 <= t <= 1.0:
         raise BrdfzError(f"a geodesic blend needs t in [0, 1], got {t}")
+    return t
+
+
+def path_point(Z, t: float) -> np.ndarray:
+    """The latent at parameter t in [0, 1] of a path of equally spaced (in t) nodes ``Z``."""
+    t = check_path_t(t)
     n = len(Z) - 1
     k = min(int(np.floor(t * n)), n - 1)
     s = t * n - k
@@ -143,13 +150,19 @@ def path_point(Z, t: float) -> np.ndarray:
 def geodesic_blends(entries, ts, space, nodes: int = NODES):
     """[(z, correction, mean_cos), ...] at each t of ``ts`` along the geodesic between two latent
     entries (the form of ``brdfz.edit.mix.blend``), and the path's info."""
-    from .mix import blend
-
     if len(entries) != 2:
         raise BrdfzError("a geodesic blend takes two inputs")
     Z, info = geodesic_path(space, entries[0].z, entries[1].z, nodes)
+    return blends_along(Z, entries, ts), info
+
+
+def blends_along(Z, entries, ts):
+    """[(z, correction, mean_cos), ...] at each t of ``ts`` along path ``Z`` between two latent
+    entries: the latent from the path, the corrections and mean-cos form as on the line."""
+    from .mix import blend
+
     out = []
     for t in ts:
-        _, corr, mc = blend(entries, [1 - t, t])  # corrections and mean-cos form as on the line
+        _, corr, mc = blend(entries, [1 - t, t])
         out.append((path_point(Z, t), corr, mc))
-    return out, info
+    return out

@@ -125,13 +125,13 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
         raise BrdfzError(f"unknown blend path {path!r} ({', '.join(PATHS)})")
     path_info = None
     if path != "line":
-        from .geodesic import geodesic_path, path_point
+        from .geodesic import check_path_t, geodesic_path, path_point
         from .space import space_for_entry
 
         article = "an" if path[0] in "aeiou" else "a"
         if len(entries) != 2:
             raise BrdfzError(f"{article} {path} blend takes two inputs, got {len(entries)}")
-        path_point(np.zeros((2, 1)), float(w[1]))  # t in [0, 1], checked before the path is solved
+        check_path_t(w[1])  # before the path is solved: tens of seconds
         space = space_for_entry(first, archive)
         if path == "geodesic":
             Z, path_info = geodesic_path(space, first.z, entries[1].z, progress=progress)
