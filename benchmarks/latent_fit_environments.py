@@ -77,7 +77,9 @@ for path in sys.argv[2:]:
             ps[cn] = score(table_from_mapped(y, name, rt.conventions, mc, v))
         row[vn] = ps; row[vn + "_kept"] = ch.name; row[vn + "_brdfz"] = ps[ch.name]
     rows.append(row)
-    print(name, "enc", row["encoder"], " ".join(f"{vn}: kept {row[vn+'_kept']} {row[vn+'_brdfz']} ({row[vn+'_s']}s)" for vn in VARIANTS), flush=True)
+    fmt = lambda p: " / ".join(f"{float(x):.2f}" for x in p)  # noqa: E731
+    print(f"{name}: encoder {fmt(row['encoder'])}  " + "  ".join(
+        f"{vn}: kept {row[vn + '_kept']} {fmt(row[vn + '_brdfz'])} ({row[vn + '_s']} s)" for vn in VARIANTS), flush=True)
     json.dump(rows, open(OUT, "w"), indent=1)
 for st in ("nbrdf", "rgl"):
     sub = [r for r in rows if r["set"] == st]
