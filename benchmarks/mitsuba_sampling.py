@@ -23,6 +23,7 @@ rendered with spp x (tabulated time / cosine time), the times of warm renders at
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -101,6 +102,9 @@ def main():
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--integrator", action="append", choices=["bsdf", "mis"], default=None)
     ap.add_argument("--entry", action="append", default=None, help="only these entries (repeatable)")
+    ap.add_argument("--sampler-settings", default=None, metavar="JSON",
+                    help='tabulated sampler settings other than the defaults, e.g. \'{"n_u": 256, "n_v": 256}\' '
+                         "(how much a finer table would still gain: an upper bound for this sampler family)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
     import brdfz.mitsuba as bm
@@ -110,6 +114,20 @@ def main():
     from brdfz.render.material import brdf_entries
 
     variant = bm.set_variant(a.variant, log=lambda m: print(m, file=sys.stderr))
+    settings = None
+    if a.sampler_settings:
+        import brdfz.mitsuba.plugin as plugin
+        from brdfz.render.sampler import SamplerSettings, TabulatedSampler
+
+        # The plugin has no scene parameter for these (the defaults are what users get); the
+        # benchmark swaps the class the plugin builds its sampler from.
+        settings = SamplerSettings(**json.loads(a.sampler_settings))
+
+        class _Configured(TabulatedSampler):
+            def __init__(self, brdf, _settings=None):
+                super().__init__(brdf, settings)
+
+        plugin.TabulatedSampler = _Configured
     envs = [_White() if e == "white" else load_envmap(e) for e in (a.envmap or ["white"])]
     seeds = list(range(1, a.seeds + 1))
     mask = sphere_mask(a.resolution, interior=True)
@@ -159,6 +177,7 @@ def main():
               "envmap_stats": {e.name: env_stats(e.pixels) for e in envs},
               "seeds": seeds, "mask": "pixels wholly on the sphere",
               "resolution": a.resolution, "spp": a.spp, "ref_spp": a.ref_spp,
+              "sampler_settings": None if settings is None else dataclasses.asdict(settings),
               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "load_average": os.getloadavg(),
               "rows": rows}
     with open(a.out, "w") as f:
