@@ -26,7 +26,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 VARIANTS = {"default": {}, "slice centre only (before 2026-12-16)": {"theta_supersample": 1},
             "48 slices": {"n_theta_i": 48}, "128 x 128 cells": {"n_u": 128, "n_v": 128},
-            "cosine share 0.05": {"cosine_mix": 0.05}}
+            "cosine share 0.05": {"cosine_mix": 0.05},
+            # 60x the cells of the default and a fifth of its cosine share: near what a tabulation can do
+            "90 slices, 256 x 256 cells, cosine share 0.02": {"n_theta_i": 90, "n_u": 256, "n_v": 256,
+                                                               "cosine_mix": 0.02}}
 
 
 def relative_variance(brdf, sampler, thetas, n, rng):
@@ -48,8 +51,11 @@ def main():
     ap.add_argument("inputs", nargs="+")
     ap.add_argument("--theta", type=float, action="append", default=None)
     ap.add_argument("--samples", type=int, default=200000)
+    ap.add_argument("--variant", action="append", default=None, choices=list(VARIANTS),
+                    help="only these variants (repeatable; default: all)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
+    variants = {k: v for k, v in VARIANTS.items() if not a.variant or k in a.variant}
     from brdfz.mitsuba.preview import entry_names
     from brdfz.render import open_brdf
     from brdfz.render.sampler import CosineSampler, SamplerSettings, TabulatedSampler
@@ -61,7 +67,7 @@ def main():
             brdf = open_brdf(path, name)
             row = {"file": os.path.basename(path), "entry": name or os.path.basename(path), "kind": brdf.kind,
                    "cosine": relative_variance(brdf, CosineSampler(), thetas, a.samples, np.random.default_rng(0))}
-            for label, kw in VARIANTS.items():
+            for label, kw in variants.items():
                 settings = SamplerSettings(**kw)
                 t0 = time.perf_counter()
                 sampler = TabulatedSampler(brdf, settings)
@@ -71,7 +77,7 @@ def main():
             print(json.dumps(row), file=sys.stderr)
     with open(a.out, "w") as f:
         json.dump({"command": " ".join(["python"] + sys.argv), "thetas": thetas, "samples": a.samples,
-                   "variants": {k: dataclasses.asdict(SamplerSettings(**v)) for k, v in VARIANTS.items()},
+                   "variants": {k: dataclasses.asdict(SamplerSettings(**v)) for k, v in variants.items()},
                    "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "rows": rows}, f, indent=1)
     print(f"wrote {a.out}", file=sys.stderr)
 
