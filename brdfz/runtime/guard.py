@@ -87,15 +87,19 @@ def bin_angles(flat: np.ndarray):
     return th[i], td[j], pd[k]
 
 
+def sphere_set(spheres: tuple):
+    """(spheres, the bins they read, each sphere's terms as positions into those bins)."""
+    bins = np.unique(np.concatenate([s.idx for s in spheres]))
+    # Positions into ``bins``: a render is then one gather and a reduceat.
+    pos = tuple(np.searchsorted(bins, s.idx) for s in spheres)
+    return spheres, bins, pos
+
+
 @lru_cache(maxsize=4)
 def _spheres(rs: RenderSet):
     from ..bench.render import LitSphere
 
-    spheres = tuple(LitSphere(generic_environment(n), rs.resolution, rs.lights) for n in rs.names)
-    bins = np.unique(np.concatenate([s.idx for s in spheres]))
-    # Each sphere's terms as positions into ``bins``: a render is then one gather and a reduceat.
-    pos = tuple(np.searchsorted(bins, s.idx) for s in spheres)
-    return spheres, bins, pos
+    return sphere_set(tuple(LitSphere(generic_environment(n), rs.resolution, rs.lights) for n in rs.names))
 
 
 def reference_at_bins(obs, flat: np.ndarray):
@@ -122,8 +126,10 @@ def reference_at_bins(obs, flat: np.ndarray):
 class GenericRenders:
     """Sphere renders of one input and of candidates under one RenderSet."""
 
-    def __init__(self, obs, rs: RenderSet):
-        self.spheres, self.bins, self.pos = _spheres(rs)
+    def __init__(self, obs, rs: RenderSet, spheres=None):
+        """``spheres`` (a ``sphere_set``) instead of ``rs``'s: benchmarks only (e.g. an upper bound
+        fitted to the bench's own environments, which no shipped path may see)."""
+        self.spheres, self.bins, self.pos = spheres if spheres is not None else _spheres(rs)
         self.angles = bin_angles(self.bins)
         self.ref, self.known = reference_at_bins(obs, self.bins)
         self.ref_images = self.images(self.ref)
