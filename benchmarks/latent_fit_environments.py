@@ -22,7 +22,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import brdfz.runtime.guard as guard
 from brdfz.bench.envmap import report_envmaps
-from brdfz.bench.render import LitSphere, lookup_values, psnr
+from brdfz.bench.render import LitSphere, ReferenceScorer
 from brdfz.bench.runner import Material
 from brdfz.codec import EncodeSettings, choose_latent
 from brdfz.formats import load_observations
@@ -55,10 +55,7 @@ for path in sys.argv[2:]:
     name = os.path.splitext(os.path.basename(path))[0]
     rgl = path.endswith(".bsdf")
     table = Material(name, "rgl" if rgl else "merl", path).load()
-    ref_images = [s.render(lookup_values(table)) for s in scenes]
-    def score(t):
-        flat = lookup_values(t, table.valid)
-        return [round(psnr(r, s.render(flat), s.sphere.mask), 3) for r, s in zip(ref_images, scenes)]
+    score = ReferenceScorer(table, scenes).psnrs
     obs = load_observations(path); mc = rt.uses_mean_cos(obs)
     mu, logvar = rt.encode(obs)
     row = {"name": name, "set": "rgl" if rgl else "nbrdf"}

@@ -36,12 +36,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
-from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
+from brdfz.bench.render import LitSphere, ReferenceScorer  # noqa: E402
 from brdfz.bench.runner import Material  # noqa: E402
-from brdfz.brdf import MerlTable, merl_geometric_mask  # noqa: E402
 from brdfz.formats import load_observations  # noqa: E402
 from brdfz.runtime.guard import FIT, GenericRenders, sphere_set  # noqa: E402
-from brdfz.runtime.model import NPRuntime, grid_mean_cos  # noqa: E402
+from brdfz.runtime.model import NPRuntime, table_from_mapped  # noqa: E402
 from brdfz.runtime.refine import PointDecoder, fit_correction, lm  # noqa: E402
 
 FIT_RESOLUTION, FIT_LIGHTS = 32, 512
@@ -71,25 +70,15 @@ def main(argv=None):
     envs = report_envmaps()
     scenes = [LitSphere(e) for e in envs]
     oracle_spheres = sphere_set(tuple(LitSphere(e, args.fit_resolution, args.fit_lights) for e in envs))
-    mask = merl_geometric_mask()
     var = (TRUST * np.asarray(rt.latent_spread, np.float64)) ** 2
     rows = []
     for path in args.files:
         t0 = time.perf_counter()
         name = os.path.splitext(os.path.basename(path))[0]
         rgl = path.endswith(".bsdf")
-        table = Material(name, "rgl" if rgl else "merl", path).load()
-        ref_images = [s.render(lookup_values(table)) for s in scenes]
-
-        def score(f):
-            rgb = np.full((90, 90, 180, 3), np.nan)
-            rgb[mask] = f
-            flat = lookup_values(MerlTable.from_rgb(rgb, name=name), table.valid)
-            return [round(psnr(r, s.render(flat), s.sphere.mask), 3) for r, s in zip(ref_images, scenes)]
-
+        scorer = ReferenceScorer(Material(name, "rgl" if rgl else "merl", path).load(), scenes)
         obs = load_observations(path)
         mc = rt.uses_mean_cos(obs)
-        gdiv = grid_mean_cos()[:, None] if mc else 1.0
         mu, _ = rt.encode(obs)
         oracle = GenericRenders(obs, FIT, spheres=oracle_spheres)
         dec = PointDecoder(rt, *oracle.angles, mean_cos_input=mc)
@@ -99,10 +88,10 @@ def main(argv=None):
                "z_step_in_spreads": round(float(np.sqrt(np.mean((z - mu) ** 2 / var))), 3)}
         for key, zz in (("encoder", mu), ("oracle-z", z)):
             y_grid = rt.decode_grid_mapped(zz).astype(np.float64)
-            row["psnr"][key] = score(conv.unmap_values(y_grid) / gdiv)
+            row["psnr"][key] = scorer.psnrs(table_from_mapped(y_grid, name, conv, mc))
             v, _ = fit_correction(oracle, dec, dec.mapped(zz), iterations=12)
-            row["psnr"][("oracle-c6" if key == "encoder" else "oracle-z+c6")] = score(
-                conv.unmap_values(y_grid + v[3:]) / gdiv * np.exp(v[:3]))
+            row["psnr"][("oracle-c6" if key == "encoder" else "oracle-z+c6")] = scorer.psnrs(
+                table_from_mapped(y_grid, name, conv, mc, v))
         row["seconds"] = round(time.perf_counter() - t0, 1)
         rows.append(row)
         print(f"{name} ({row['seconds']:.0f} s, z moved {row['z_step_in_spreads']} spreads) " + "  ".join(

@@ -36,7 +36,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
-from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
+from brdfz.bench.render import LitSphere, ReferenceScorer  # noqa: E402
 from brdfz.bench.runner import Material  # noqa: E402
 from brdfz.brdf import MerlTable, merl_bin_centres, merl_geometric_mask  # noqa: E402
 from brdfz.formats import load_observations  # noqa: E402
@@ -101,14 +101,12 @@ def main(argv=None):
         t0 = time.perf_counter()
         name = os.path.splitext(os.path.basename(path))[0]
         rgl = path.endswith(".bsdf")
-        table = Material(name, "rgl" if rgl else "merl", path).load()
-        ref_images = [s.render(lookup_values(table)) for s in scenes]
+        scorer = ReferenceScorer(Material(name, "rgl" if rgl else "merl", path).load(), scenes)
 
-        def score(f):
+        def score(f):  # f_r at the valid bins, in the grid's order
             rgb = np.full((90, 90, 180, 3), np.nan)
             rgb[mask] = f
-            flat = lookup_values(MerlTable.from_rgb(rgb, name=name), table.valid)
-            return [round(psnr(r, s.render(flat), s.sphere.mask), 3) for r, s in zip(ref_images, scenes)]
+            return scorer.psnrs(MerlTable.from_rgb(rgb, name=name))
 
         obs = load_observations(path)
         mc = rt.uses_mean_cos(obs)

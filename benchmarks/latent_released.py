@@ -30,7 +30,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
-from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
+from brdfz.bench.render import LitSphere, ReferenceScorer  # noqa: E402
 from brdfz.bench.runner import Material  # noqa: E402
 from brdfz.codec import EncodeSettings, choose_latent  # noqa: E402
 from brdfz.formats import load_observations  # noqa: E402
@@ -87,12 +87,7 @@ def main(argv=None):
         name = os.path.splitext(os.path.basename(path))[0]
         mat = Material(name, "rgl" if rgl else "merl", path)
         table = mat.load()
-        ref = lookup_values(table)
-        ref_images = [s.render(ref) for s in scenes]
-
-        def score(t):
-            flat = lookup_values(t, table.valid)
-            return [round(psnr(r, s.render(flat), s.sphere.mask), 3) for r, s in zip(ref_images, scenes)]
+        score = ReferenceScorer(table, scenes).psnrs
 
         obs = load_observations(path)
         mc = rt.uses_mean_cos(obs)

@@ -10,8 +10,8 @@ from brdfz.bench.envmap import (SUN_DIR, Envmap, _dir, default_envmap, direction
                                 median_cut_lights, pixel_directions, pixel_solid_angles)
 from brdfz.bench.exr import read_exr, write_exr
 from brdfz.bench.png import png_bytes, read_png_size
-from brdfz.bench.render import (CAMERA_RIGHT, CAMERA_UP, LitSphere, Sphere, lookup_values, mirror_image, psnr,
-                                table_rmse)
+from brdfz.bench.render import (CAMERA_RIGHT, CAMERA_UP, LitSphere, ReferenceScorer, Sphere, lookup_values,
+                                mirror_image, psnr, table_rmse)
 from brdfz.brdf import MerlTable
 from brdfz.errors import BrdfzError, FormatError
 
@@ -87,6 +87,21 @@ def test_missing_reference_entries_count_as_zero_for_both(glossy, scene):
     half = glossy.valid.copy()
     half[:, :45] = False
     assert np.all(lookup_values(glossy, half).reshape(90, 90, 180, 3)[:, :45] == 0)
+
+
+def test_reference_scorer_matches_rendering_both_tables_with_the_reference_mask(glossy, scene):
+    """The scorer is the bench's comparison: entries the reference lacks are left out of the candidate too."""
+    half = glossy.stored.copy()
+    half[:, :45] = -1.0  # the reference lacks these bins
+    reference = MerlTable(half)
+    other = MerlTable(np.where(glossy.stored >= 0, glossy.stored * 1.1, glossy.stored))
+    scorer = ReferenceScorer(reference, [scene, scene])
+    got = scorer.psnrs(other, digits=6)
+    want = psnr(scene.render(reference), scene.render(lookup_values(other, reference.valid)), scene.sphere.mask)
+    assert got == [round(want, 6)] * 2 and 20 < want < 60
+    assert scorer.psnrs(reference) == [float("inf")] * 2
+    # Scoring the whole candidate instead would count the bins the reference lacks.
+    assert psnr(scene.render(reference), scene.render(other), scene.sphere.mask) < want
 
 
 def _spot_env(az_deg, el_deg, h=64, w=128):

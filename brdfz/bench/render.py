@@ -136,6 +136,20 @@ def lookup_values(table: MerlTable, reference_valid: np.ndarray | None = None) -
     return flat
 
 
+class ReferenceScorer:
+    """Rendering PSNR of candidate tables against one reference table, per scene (the bench's
+    comparison: the reference rendered once, bins the reference lacks left out on both sides)."""
+
+    def __init__(self, reference: MerlTable, scenes: list):
+        self.valid, self.scenes = reference.valid, scenes
+        flat = lookup_values(reference)
+        self.images = [s.render(flat) for s in scenes]
+
+    def psnrs(self, table: MerlTable, digits: int = 3) -> list:
+        flat = lookup_values(table, self.valid)
+        return [round(psnr(r, s.render(flat), s.sphere.mask), digits) for r, s in zip(self.images, self.scenes)]
+
+
 def mirror_image(envmap: Envmap, resolution: int = DEFAULT_RESOLUTION) -> np.ndarray:
     """A perfect mirror sphere: each pixel shows the envmap pixel in the reflected direction.
 
