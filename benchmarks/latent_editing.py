@@ -117,19 +117,14 @@ def pair_passes(values) -> dict:
 
 def all_pairs(arc, space):
     """The same criterion on every pair of the encoded inputs (no thumbnails)."""
-    from brdfz.edit.measure import albedo, lobe_width
     from brdfz.edit.mix import blend
 
     ents = arc.latents()
     rows = []
     for i in range(len(ents)):
         for j in range(i + 1, len(ents)):
-            curves = {"albedo": [], "lobe_width": []}
-            for t in np.linspace(0, 1, STEPS):
-                z, corr, mc = blend([ents[i], ents[j]], [1 - t, t])
-                f = space.brdf(z, mc, corr)
-                curves["albedo"].append(albedo(f))
-                curves["lobe_width"].append(lobe_width(f))
+            steps = (blend([ents[i], ents[j]], [1 - t, t]) for t in np.linspace(0, 1, STEPS))
+            curves = _curves(space.brdf(z, mc, corr) for z, corr, mc in steps)
             props = {p: pair_passes(v) for p, v in curves.items()}
             props["log_lobe_width"] = pair_passes(np.log10(curves["lobe_width"]))
             rows.append({"a": ents[i].name, "b": ents[j].name, "properties": props})
@@ -143,7 +138,6 @@ def all_pairs(arc, space):
 def released_pairs(space, n: int = 30, seed: int = 0):
     """The criterion on ``n`` random pairs of the released latents of the 100 MERL materials."""
     from brdfz.corpus.reference import ReferenceModel, is_epfl
-    from brdfz.edit.measure import albedo, lobe_width
 
     ref = ReferenceModel()
     names = [m for m in ref.names if not is_epfl(m)]
@@ -152,17 +146,24 @@ def released_pairs(space, n: int = 30, seed: int = 0):
     for _ in range(n):
         a, b = rng.choice(len(names), 2, replace=False)
         za, zb = ref.latent(names[a]).astype(np.float64), ref.latent(names[b]).astype(np.float64)
-        curves = {"albedo": [], "lobe_width": []}
-        for t in np.linspace(0, 1, STEPS):
-            f = space.brdf(((1 - t) * za + t * zb).astype(np.float32))
-            curves["albedo"].append(albedo(f))
-            curves["lobe_width"].append(lobe_width(f))
+        curves = _curves(space.brdf(((1 - t) * za + t * zb).astype(np.float32)) for t in np.linspace(0, 1, STEPS))
         rows.append({"a": names[a], "b": names[b], "properties": {p: pair_passes(v) for p, v in curves.items()}})
     count = {p: sum(r["properties"][p]["passes"] for r in rows) for p in ("albedo", "lobe_width")}
     mono = {p: sum(r["properties"][p]["monotone"] for r in rows) for p in ("albedo", "lobe_width")}
     either = sum(r["properties"]["albedo"]["passes"] or r["properties"]["lobe_width"]["passes"] for r in rows)
     return {"pairs": n, "seed": seed, "passes": count, "passes_albedo_or_lobe_width": either, "monotone": mono,
             "rows": rows}
+
+
+def _curves(brdfs) -> dict:
+    """Albedo and lobe width along a blend, from its tables one at a time (each is large)."""
+    from brdfz.edit.measure import albedo, lobe_width
+
+    curves = {"albedo": [], "lobe_width": []}
+    for f in brdfs:
+        curves["albedo"].append(albedo(f))
+        curves["lobe_width"].append(lobe_width(f))
+    return curves
 
 
 def _curve_props(curves) -> dict:
@@ -206,11 +207,7 @@ def geodesic_part(arc, space, scene, exposure, out_dir, seed: int = 0, n_release
     for i in range(len(ents)):
         for j in range(i + 1, len(ents)):
             blends, info = geodesic_blends([ents[i], ents[j]], ts, space)
-            curves = {"albedo": [], "lobe_width": []}
-            for z, corr, mc in blends:
-                f = space.brdf(z, mc, corr)
-                curves["albedo"].append(albedo(f))
-                curves["lobe_width"].append(lobe_width(f))
+            curves = _curves(space.brdf(z, mc, corr) for z, corr, mc in blends)
             rows.append({"a": ents[i].name, "b": ents[j].name, "properties": _curve_props(curves), "path": info})
     ref = ReferenceModel()
     names = [m for m in ref.names if not is_epfl(m)]
@@ -219,11 +216,7 @@ def geodesic_part(arc, space, scene, exposure, out_dir, seed: int = 0, n_release
     for _ in range(n_released):
         a, b = rng.choice(len(names), 2, replace=False)
         Z, info = geodesic_path(space, ref.latent(names[a]), ref.latent(names[b]))
-        curves = {"albedo": [], "lobe_width": []}
-        for t in ts:
-            f = space.brdf(path_point(Z, t))
-            curves["albedo"].append(albedo(f))
-            curves["lobe_width"].append(lobe_width(f))
+        curves = _curves(space.brdf(path_point(Z, t)) for t in ts)
         rel.append({"a": names[a], "b": names[b], "properties": _curve_props(curves), "path": info})
     return {"chosen": chosen, "all_pairs": _count(rows, len(rows)),
             "released_pairs": _count(rel, n_released, {"seed": seed}),
@@ -291,11 +284,7 @@ def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"
                 blends, info = appearance_blends([ents[i], ents[j]], ts, space, brightness_weight=nu)
                 info["seconds"] = round(time.perf_counter() - t0, 1)
                 seconds.append(info["seconds"])
-                curves = {"albedo": [], "lobe_width": []}
-                for z, corr, mc in blends:
-                    f = space.brdf(z, mc, corr)
-                    curves["albedo"].append(albedo(f))
-                    curves["lobe_width"].append(lobe_width(f))
+                curves = _curves(space.brdf(z, mc, corr) for z, corr, mc in blends)
                 rows.append({"a": ents[i].name, "b": ents[j].name, "properties": _curve_props(curves), "path": info})
         out["all_pairs"] = _count(rows, len(rows))
     if "released" in which:
@@ -309,11 +298,7 @@ def appearance_part(arc, space, scene, exposure, out_dir, which=("chosen", "all"
             Z, info = appearance_path(space, ref.latent(names[a]), ref.latent(names[b]), brightness_weight=nu)
             info["seconds"] = round(time.perf_counter() - t0, 1)
             seconds.append(info["seconds"])
-            curves = {"albedo": [], "lobe_width": []}
-            for t in ts:
-                f = space.brdf(path_point(Z, t))
-                curves["albedo"].append(albedo(f))
-                curves["lobe_width"].append(lobe_width(f))
+            curves = _curves(space.brdf(path_point(Z, t)) for t in ts)
             rel.append({"a": names[a], "b": names[b], "properties": _curve_props(curves), "path": info})
         out["released_pairs"] = _count(rel, n_released, {"seed": seed})
     out["seconds_per_path"] = {"mean": round(float(np.mean(seconds)), 1), "min": min(seconds), "max": max(seconds),
@@ -361,11 +346,7 @@ def diagnostics(arc, space):
         rows = []
         for x, y in combinations(merl, 2):
             za, zb = get(x).astype(np.float64), get(y).astype(np.float64)
-            curves = {"albedo": [], "lobe_width": []}
-            for t in np.linspace(0, 1, STEPS):
-                f = space.brdf(((1 - t) * za + t * zb).astype(np.float32))
-                curves["albedo"].append(M.albedo(f))
-                curves["lobe_width"].append(M.lobe_width(f))
+            curves = _curves(space.brdf(((1 - t) * za + t * zb).astype(np.float32)) for t in np.linspace(0, 1, STEPS))
             rows.append({"a": x, "b": y, "properties": _curve_props(curves)})
         out[f"merl_pairs_{label}_latents"] = _count(rows, len(rows))
     return out
