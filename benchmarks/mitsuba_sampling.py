@@ -121,7 +121,10 @@ def main():
 
         # The plugin has no scene parameter for these (the defaults are what users get); the
         # benchmark swaps the class the plugin builds its sampler from.
-        settings = SamplerSettings(**json.loads(a.sampler_settings))
+        try:
+            settings = SamplerSettings(**json.loads(a.sampler_settings))
+        except (ValueError, TypeError) as err:  # not JSON, or a key SamplerSettings does not have
+            ap.error(f"--sampler-settings {a.sampler_settings!r}: {err}")
 
         class _Configured(TabulatedSampler):
             def __init__(self, brdf, _settings=None):
