@@ -42,11 +42,12 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
+sys.path.insert(0, HERE)
+
+from latent_inputs import latent_input  # noqa: E402
+
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
-from brdfz.bench.render import LitSphere, ReferenceScorer  # noqa: E402
-from brdfz.bench.runner import Material  # noqa: E402
-from brdfz.brdf import MerlTable, merl_geometric_mask  # noqa: E402
-from brdfz.formats import load_observations  # noqa: E402
+from brdfz.bench.render import LitSphere  # noqa: E402
 from brdfz.geometry import cos_terms  # noqa: E402
 from brdfz.runtime.guard import FIT, GenericRenders, sphere_set  # noqa: E402
 from brdfz.runtime.model import NPRuntime, grid_mean_cos  # noqa: E402
@@ -82,7 +83,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("files", nargs="*")
     ap.add_argument("--name", required=True)
-    ap.add_argument("--iterations", type=int, default=150, help="L-BFGS iterations per family")
+    ap.add_argument("--iterations", type=int, default=60, help="L-BFGS iterations per family (not converged at 60)")
     ap.add_argument("--families", default=",".join(FAMILIES))
     ap.add_argument("--fit-resolution", type=int, default=128, help="sphere size fitted to (the bench's: 128)")
     ap.add_argument("--summarize", action="store_true", help="only print the summary of an existing run")
@@ -96,10 +97,7 @@ def main(argv=None):
         sys.exit(f"{out} exists (use -f)")
     if not os.path.exists(NPZ):
         sys.exit(f"{NPZ}: missing (the released npz in ../shared is needed for the decoder's layers)")
-    families = [f for f in args.families.split(",") if f]
-    for fam in families:
-        if fam not in FAMILIES:
-            sys.exit(f"--families: unknown family {fam!r} (known: {', '.join(FAMILIES)})")
+    families = parse_families(args.families)
     import torch
 
     torch.set_num_threads(max(1, os.cpu_count() or 1))
@@ -109,18 +107,13 @@ def main(argv=None):
     envs = report_envmaps()
     scenes = [LitSphere(e) for e in envs]
     oracle_spheres = sphere_set(tuple(LitSphere(e, args.fit_resolution, FIT_LIGHTS) for e in envs))
-    mask = merl_geometric_mask()
     x_grid = rt.grid_features.astype(np.float32)
     rows = []
     for path in args.files:
         t0 = time.perf_counter()
-        name = os.path.splitext(os.path.basename(path))[0]
-        rgl = path.endswith(".bsdf")
-        scorer = ReferenceScorer(Material(name, "rgl" if rgl else "merl", path).load(), scenes)
-        obs = load_observations(path)
-        mc = rt.uses_mean_cos(obs)
-        mu, _ = rt.encode(obs)
-        oracle = GenericRenders(obs, FIT, spheres=oracle_spheres)
+        inp = latent_input(rt, path, scenes)
+        name, mc, mu = inp.name, inp.mean_cos, inp.mu
+        oracle = GenericRenders(inp.obs, FIT, spheres=oracle_spheres)
         x_bins = rt.features(*oracle.angles).astype(np.float32)
         pre_bins = head.pre5(x_bins, mu)
         # The numpy head must be the shipped decoder: a check on the oracle's bins.
@@ -135,18 +128,12 @@ def main(argv=None):
         pre_grid = head.pre5(x_grid, mu)
         gdiv = grid_mean_cos()[:, None] if mc else 1.0
 
-        def grid_fr(params):
-            y = head_numpy(head, pre_grid, params)
-            return conv.unmap_values(y + params_offset(params)) / gdiv * np.exp(params_gain(params))
-
         def score(params):
-            rgb = np.full((90, 90, 180, 3), np.nan)
-            rgb[mask] = grid_fr(params)
-            return scorer.psnrs(MerlTable.from_rgb(rgb, name=name))
+            return inp.score_valid(corrected_fr(head, pre_grid, params, conv, gdiv))
 
         print(f"  {name}: setup {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
         target = Target(torch, oracle, pre_bins, div_bins, head, conv)
-        row = {"name": name, "set": "rgl" if rgl else "nbrdf", "psnr": {"encoder": score({})}, "values": {},
+        row = {"name": name, "set": inp.set, "psnr": {"encoder": score({})}, "values": {},
                "fitted_psnr": {"encoder": target.psnrs({})}, "fit_seconds": {}}
         for fam in families:
             t1 = time.perf_counter()
@@ -170,12 +157,21 @@ def main(argv=None):
     summarize(rows)
 
 
-def params_offset(p):
-    return np.asarray(p["offset"], np.float64) if "offset" in p else 0.0
+def parse_families(text: str) -> list:
+    families = [f for f in text.split(",") if f]
+    for fam in families:
+        if fam not in FAMILIES:
+            sys.exit(f"--families: unknown family {fam!r} (known: {', '.join(FAMILIES)})")
+    return families
 
 
-def params_gain(p):
-    return np.asarray(p["gain"], np.float64) if "gain" in p else 0.0
+def corrected_fr(head, pre, params, conv, div, plan=None) -> np.ndarray:
+    """f_r of the corrected decoder at ``pre``'s points (interpolated by ``plan`` if given)."""
+    y = head_numpy(head, pre, params)
+    if plan is not None:
+        y = plan.interpolate(y)
+    offset = np.asarray(params.get("offset", 0.0), np.float64)
+    return conv.unmap_values(y + offset) / div * np.exp(np.asarray(params.get("gain", 0.0), np.float64))
 
 
 def head_numpy(head, pre, p):
@@ -277,6 +273,8 @@ def fit_family(torch, target: Target, fam: str, iterations: int):
     elif fam == "head":
         p["b5"], p["W6"], p["b6"] = zeros(400), zeros(400, 3), zeros(3)
         del p["offset"]  # the output bias covers the offset
+    elif fam != "c6":
+        raise ValueError(f"unknown family {fam!r}")
 
     def expand(p):
         q = dict(p)

@@ -34,21 +34,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 sys.path.insert(0, HERE)
 
-from latent_ceiling import (  # noqa: E402
-    NPZ,
-    Head,
-    Target,
-    fit_family,
-    head_numpy,
-    params_gain,
-    params_offset,
-)
+from latent_ceiling import NPZ, Head, Target, corrected_fr, fit_family, parse_families  # noqa: E402
+from latent_inputs import latent_input  # noqa: E402
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
-from brdfz.bench.render import LitSphere, ReferenceScorer  # noqa: E402
-from brdfz.bench.runner import Material  # noqa: E402
-from brdfz.brdf import MerlTable, merl_geometric_mask  # noqa: E402
-from brdfz.formats import load_observations  # noqa: E402
+from brdfz.bench.render import LitSphere  # noqa: E402
+from brdfz.brdf import merl_geometric_mask  # noqa: E402
 from brdfz.geometry import cos_terms  # noqa: E402
 from brdfz.runtime.guard import FIT, GenericRenders, bin_angles, reference_at_bins  # noqa: E402
 from brdfz.runtime.model import NPRuntime, grid_mean_cos, phi_stride_plan  # noqa: E402
@@ -120,6 +111,7 @@ def main(argv=None):
         sys.exit(f"{out} exists (use -f)")
     if not os.path.exists(NPZ):
         sys.exit(f"{NPZ}: missing (the released npz in ../shared is needed for the decoder's layers)")
+    families = parse_families(args.families)
     import torch
 
     torch.set_num_threads(max(1, os.cpu_count() or 1))
@@ -129,18 +121,12 @@ def main(argv=None):
     scenes = [LitSphere(e) for e in report_envmaps()]
     plan = phi_stride_plan(4)
     x_grid = rt.features(*plan.angles).astype(np.float32)
-    mask = merl_geometric_mask()
     flat_point, flat_grid = point_bins(POINT_BINS, "pairs"), point_bins(POINT_BINS, "grid")
-    families = [f for f in args.families.split(",") if f]
     rows = []
     for path in args.files:
         t0 = time.perf_counter()
-        name = os.path.splitext(os.path.basename(path))[0]
-        rgl = path.endswith(".bsdf")
-        scorer = ReferenceScorer(Material(name, "rgl" if rgl else "merl", path).load(), scenes)
-        obs = load_observations(path)
-        mc = rt.uses_mean_cos(obs)
-        mu, _ = rt.encode(obs)
+        inp = latent_input(rt, path, scenes)
+        name, obs, mc, mu = inp.name, inp.obs, inp.mean_cos, inp.mu
         fit = GenericRenders(obs, FIT)
         ci, co = cos_terms(*fit.angles)
         div_fit = np.clip(0.5 * (ci + co), 1e-3, None)[:, None] if mc else np.ones((fit.bins.size, 1))
@@ -152,12 +138,9 @@ def main(argv=None):
         gdiv = grid_mean_cos()[:, None] if mc else 1.0
 
         def score(params):
-            y = plan.interpolate(head_numpy(head, pre_grid, params))
-            rgb = np.full((90, 90, 180, 3), np.nan)
-            rgb[mask] = conv.unmap_values(y + params_offset(params)) / gdiv * np.exp(params_gain(params))
-            return scorer.psnrs(MerlTable.from_rgb(rgb, name=name))
+            return inp.score_valid(corrected_fr(head, pre_grid, params, conv, gdiv, plan))
 
-        row = {"name": name, "set": "rgl" if rgl else "nbrdf", "psnr": {"encoder": score({})}}
+        row = {"name": name, "set": inp.set, "psnr": {"encoder": score({})}}
         for fam in families:
             for obj in OBJECTIVES:
                 params, _ = fit_family(torch, targets[obj], fam, args.iterations)

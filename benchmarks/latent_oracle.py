@@ -34,11 +34,12 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+
+from latent_inputs import latent_input  # noqa: E402
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
-from brdfz.bench.render import LitSphere, ReferenceScorer  # noqa: E402
-from brdfz.bench.runner import Material  # noqa: E402
-from brdfz.formats import load_observations  # noqa: E402
+from brdfz.bench.render import LitSphere  # noqa: E402
 from brdfz.runtime.guard import FIT, GenericRenders, sphere_set  # noqa: E402
 from brdfz.runtime.model import NPRuntime, table_from_mapped  # noqa: E402
 from brdfz.runtime.refine import PointDecoder, fit_correction, lm  # noqa: E402
@@ -74,17 +75,13 @@ def main(argv=None):
     rows = []
     for path in args.files:
         t0 = time.perf_counter()
-        name = os.path.splitext(os.path.basename(path))[0]
-        rgl = path.endswith(".bsdf")
-        scorer = ReferenceScorer(Material(name, "rgl" if rgl else "merl", path).load(), scenes)
-        obs = load_observations(path)
-        mc = rt.uses_mean_cos(obs)
-        mu, _ = rt.encode(obs)
-        oracle = GenericRenders(obs, FIT, spheres=oracle_spheres)
+        inp = latent_input(rt, path, scenes)
+        name, scorer, mc, mu = inp.name, inp.scorer, inp.mean_cos, inp.mu
+        oracle = GenericRenders(inp.obs, FIT, spheres=oracle_spheres)
         dec = PointDecoder(rt, *oracle.angles, mean_cos_input=mc)
         z, hist = lm(lambda z: oracle.residual(dec.fr(dec.mapped(z))), mu, mu, var, 0.01, args.iterations, 1e-3)
         z = z.astype(np.float16).astype(np.float32)  # what a latent entry stores
-        row = {"name": name, "set": "rgl" if rgl else "nbrdf", "psnr": {}, "lm_energy": [round(e, 4) for e in hist],
+        row = {"name": name, "set": inp.set, "psnr": {}, "lm_energy": [round(e, 4) for e in hist],
                "z_step_in_spreads": round(float(np.sqrt(np.mean((z - mu) ** 2 / var))), 3)}
         for key, zz in (("encoder", mu), ("oracle-z", z)):
             y_grid = rt.decode_grid_mapped(zz).astype(np.float64)

@@ -34,12 +34,13 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
+sys.path.insert(0, HERE)
+
+from latent_inputs import latent_input  # noqa: E402
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
-from brdfz.bench.render import LitSphere, ReferenceScorer  # noqa: E402
-from brdfz.bench.runner import Material  # noqa: E402
-from brdfz.brdf import MerlTable, merl_bin_centres, merl_geometric_mask  # noqa: E402
-from brdfz.formats import load_observations  # noqa: E402
+from brdfz.bench.render import LitSphere  # noqa: E402
+from brdfz.brdf import merl_bin_centres, merl_geometric_mask  # noqa: E402
 from brdfz.geometry import cos_terms  # noqa: E402
 from brdfz.runtime.guard import CHECK, FIT, GenericRenders  # noqa: E402
 from brdfz.runtime.model import NPRuntime, grid_mean_cos, phi_stride_plan  # noqa: E402
@@ -99,25 +100,15 @@ def main(argv=None):
     rows = []
     for path in args.files:
         t0 = time.perf_counter()
-        name = os.path.splitext(os.path.basename(path))[0]
-        rgl = path.endswith(".bsdf")
-        scorer = ReferenceScorer(Material(name, "rgl" if rgl else "merl", path).load(), scenes)
-
-        def score(f):  # f_r at the valid bins, in the grid's order
-            rgb = np.full((90, 90, 180, 3), np.nan)
-            rgb[mask] = f
-            return scorer.psnrs(MerlTable.from_rgb(rgb, name=name))
-
-        obs = load_observations(path)
-        mc = rt.uses_mean_cos(obs)
-        mu, _ = rt.encode(obs)
+        inp = latent_input(rt, path, scenes)
+        name, obs, mc, mu, score = inp.name, inp.obs, inp.mean_cos, inp.mu, inp.score_valid
         fit, check = GenericRenders(obs, FIT), GenericRenders(obs, CHECK)
         fd = PointDecoder(rt, *fit.angles, mean_cos_input=mc)
         cd = PointDecoder(rt, *check.angles, mean_cos_input=mc)
         yf, yc = fd.mapped(mu), cd.mapped(mu)
         y_grid = rt.decode_grid_mapped(mu).astype(np.float64)
         gdiv = grid_mean_cos()[:, None] if mc else 1.0
-        row = {"name": name, "set": "rgl" if rgl else "nbrdf", "psnr": {}, "check": {}, "values": {}}
+        row = {"name": name, "set": inp.set, "psnr": {}, "check": {}, "values": {}}
 
         def record(key, f_grid, f_check, n):
             row["psnr"][key], row["check"][key], row["values"][key] = score(f_grid), round(check.score(f_check), 3), n
