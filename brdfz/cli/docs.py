@@ -1,7 +1,7 @@
-"""The CLI reference section of README.md, generated from ``--help`` (a test keeps them in sync).
+"""The CLI reference in docs/cli.md, generated from ``--help`` (a test keeps them in sync).
 
-    python -m brdfz.cli.docs            # print the section
-    python -m brdfz.cli.docs --write    # replace it in README.md
+    python -m brdfz.cli.docs            # print the reference
+    python -m brdfz.cli.docs --write    # replace it in docs/cli.md
 """
 
 from __future__ import annotations
@@ -40,8 +40,31 @@ def cli_reference() -> str:
     return "\n".join(parts)
 
 
+INTRO = """# CLI reference
+
+Every `brdfz` command with its options, exactly as `--help` prints them. Each command also answers
+`-h`/`--help`; this page is generated from that text, so it cannot drift from the installed tool.
+To regenerate it after adding or changing a command:
+
+```sh
+python -m brdfz.cli.docs --write
+```
+
+For what the commands are for, start with the [README](../README.md); for the archive they read and
+write, see [spec/FORMAT.md](../spec/FORMAT.md).
+"""
+
+
+def repo_root() -> str:
+    return os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
 def readme_path() -> str:
-    return os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "README.md")
+    return os.path.join(repo_root(), "README.md")
+
+
+def cli_doc_path() -> str:
+    return os.path.join(repo_root(), "docs", "cli.md")
 
 
 def main() -> None:
@@ -49,13 +72,16 @@ def main() -> None:
     if "--write" not in sys.argv:
         print(ref)
         return
-    path = readme_path()
-    with open(path) as f:
-        text = f.read()
+    path = cli_doc_path()
+    text = ""
+    if os.path.exists(path):
+        with open(path) as f:
+            text = f.read()
     if BEGIN in text and END in text:
+        # Keep whatever prose surrounds the generated part.
         text = text[:text.index(BEGIN)] + ref + text[text.index(END) + len(END):]
     else:
-        text = text.rstrip() + "\n\n## CLI reference\n\n" + ref + "\n"
+        text = INTRO + "\n" + ref + "\n"
     with open(path, "w") as f:
         f.write(text)
 
