@@ -9,7 +9,7 @@ Storage dtypes (spec/FORMAT.md, "mainnet entries"):
   int8 with one float16 scale per output channel (column), all biases float16: 2,630 payload
   bytes for the default widths (float16: 4,518; int8: 2,299). Where int8 hurts, measured by
   rounding one matrix of a float16 entry after the fact
-  (``benchmarks/mainnet_layer_sensitivity.py black-oxidized-steel``; the rendering effect of
+  (``benchmarks/experiments/mainnet_layer_sensitivity.py black-oxidized-steel``; the rendering effect of
   whole dtypes after QAT is ``benchmarks/mainnet_quantization.py``): the last layer, which sets
   the output (-5.3 dB with a per-tensor, -4.5 dB with per-column scales), and the first, on the
   angle features, while a per-column scale makes the middle matrices nearly free (-0.3 / -1.1 /

@@ -17,7 +17,7 @@ the fit is local, by Levenberg-Marquardt, and on smaller spheres). Candidates pe
 fitted after z), ``oracle-c6`` (the correction on the encoder's latent). ``--summarize`` prints
 the means next to what `brdfz encode` kept for the same inputs.
 
-    python benchmarks/latent_oracle.py --name 2026-12-16d-latent-oracle \\
+    python benchmarks/experiments/latent_oracle.py --name 2026-12-16d-latent-oracle \\
         .cache/brdfz/nbrdf/{aluminium,blue-fabric,gold-metallic-paint2,gray-plastic,natural-209,pvc,violet-acrylic,white-fabric2}.binary \\
         ../shared/data/rgl/{acrylic_felt_green_rgb,cardboard_rgb,cc_nothern_aurora_rgb,chm_light_blue_rgb,colodur_azure_4e_rgb,ilm_l3_37_matte_rgb,satin_purple_rgb,vch_golden_yellow_rgb}.bsdf
 """
@@ -32,9 +32,10 @@ import time
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # latent_inputs
 
 from latent_inputs import latent_input  # noqa: E402
 

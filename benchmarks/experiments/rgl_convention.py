@@ -1,6 +1,6 @@
 """How RGL/EPFL inputs should enter the released model: as f_r, or as f_r times the mean cosine.
 
-    python benchmarks/rgl_convention.py --name 2026-12-16-rgl-convention
+    python benchmarks/experiments/rgl_convention.py --name 2026-12-16-rgl-convention
 
 The released model learned EPFL materials as f_r (cos theta_i + cos theta_o)/2. For each of the
 19 RGL files, the released encoder's latent (no refinement, no correction) is computed both ways
@@ -21,7 +21,8 @@ import sys
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
@@ -65,7 +66,7 @@ def main():
         print(json.dumps(row), flush=True)
     mean = {c: np.mean([r[c] for r in rows], 0).round(2).tolist() for c in ("mean-cos", "f_r")}
     wins = int(sum(np.mean(r["mean-cos"]) > np.mean(r["f_r"]) for r in rows))
-    out = {"command": "python benchmarks/rgl_convention.py " + " ".join(sys.argv[1:]), "rows": rows, "mean": mean,
+    out = {"command": "python benchmarks/experiments/rgl_convention.py " + " ".join(sys.argv[1:]), "rows": rows, "mean": mean,
            "mean_cos_better_in": f"{wins} of {len(rows)}"}
     with open(os.path.join(HERE, "results", f"{args.name}.json"), "w") as f:
         json.dump(out, f, indent=1)

@@ -1,6 +1,6 @@
 """A short adaptation of the released model to one material (`brdfz train --init-from`), and its effect.
 
-    python benchmarks/adapt_released.py .cache/brdfz/nbrdf/white-fabric2.binary \
+    python benchmarks/experiments/adapt_released.py .cache/brdfz/nbrdf/white-fabric2.binary \
         --others .cache/brdfz/nbrdf/blue-fabric.binary ../shared/data/rgl/cardboard_rgb.bsdf ... \
         --steps 300 --name 2026-12-16-adapt
 
@@ -19,7 +19,8 @@ import subprocess
 import sys
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
 

@@ -8,7 +8,7 @@ Var(w) / E(w)^2 = 0; cosine sampling gives the variance a renderer would see fro
 default settings are measured next to variants (more incident slices, finer cells, a smaller
 cosine share) to see what the tabulation itself still costs.
 
-    python benchmarks/mitsuba_sampler_variance.py LIB.brdfz ... --out benchmarks/results/NAME.json
+    python benchmarks/experiments/mitsuba_sampler_variance.py LIB.brdfz ... --out benchmarks/results/NAME.json
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 VARIANTS = {"default": {}, "slice centre only (before 2026-12-16)": {"theta_supersample": 1},
             "48 slices": {"n_theta_i": 48}, "128 x 128 cells": {"n_u": 128, "n_v": 128},

@@ -24,7 +24,7 @@ shipped paths need no torch). A family's gain estimates the ceiling for correcti
 files measured that way the fit did not transfer to 128x128, even for the same lighting
 (``2026-12-16e-latent-ceiling-32px.{json,log}``).
 
-    python benchmarks/latent_ceiling.py --name 2026-12-16e-latent-ceiling --families c6,b5-K26+c6,head \\
+    python benchmarks/experiments/latent_ceiling.py --name 2026-12-16e-latent-ceiling --families c6,b5-K26+c6,head \\
         ../shared/data/rgl/{cardboard_rgb,cc_nothern_aurora_rgb,satin_purple_rgb,vch_golden_yellow_rgb}.bsdf \\
         .cache/brdfz/nbrdf/{gray-plastic,aluminium}.binary
 """
@@ -39,10 +39,11 @@ import time
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
 
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # latent_inputs
 
 from latent_inputs import latent_input  # noqa: E402
 

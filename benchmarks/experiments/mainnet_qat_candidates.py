@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """How a quantized mainNet's candidate is chosen: every candidate's bench PSNR, and six choice rules.
 
-    BRDFZ_THREADS=1 python benchmarks/mainnet_qat_candidates.py color-changing-paint2 cardboard_rgb ... \
+    BRDFZ_THREADS=1 python benchmarks/experiments/mainnet_qat_candidates.py color-changing-paint2 cardboard_rgb ... \
         --name 2026-12-16b-mainnet-qat-candidates
 
 Each input goes through the real encode path (``brdfz encode --mode mainnet --dtype mixed8``); the
@@ -24,7 +24,8 @@ import sys
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
@@ -110,7 +111,7 @@ def main(argv=None) -> int:
     summary = {k: {"mean": float(np.mean([r["loss"][k] for r in rows])),
                    "worst": float(max(r["loss"][k] for r in rows))} for k in keys}
     lines = [f"# mainNet quantized candidates: loss against float16 (dB, mean of 3 environments), {len(rows)} inputs",
-             "", f"`python benchmarks/mainnet_qat_candidates.py {' '.join(args.materials)} --name {args.name}`", "",
+             "", f"`python benchmarks/experiments/mainnet_qat_candidates.py {' '.join(args.materials)} --name {args.name}`", "",
              "| rule | mean loss | worst |", "|---|---:|---:|"]
     lines += [f"| {k} | {v['mean']:+.3f} | {v['worst']:+.2f} |" for k, v in summary.items()]
     with open(stem + ".json", "w") as f:

@@ -3,9 +3,9 @@
 RGL .bsdf files, under the embedded default environment and the shared Grace and Uffizi light probes,
 with every registered method. Protocol: benchmarks/PROTOCOL.md.
 
-    python benchmarks/run_reference_bench.py                    # held-out + 20 training + 19 .bsdf
-    python benchmarks/run_reference_bench.py --all-train        # every training material
-    python benchmarks/run_reference_bench.py --only alum-bronze,paper_blue_rgb   # a quick check
+    python benchmarks/experiments/run_reference_bench.py                    # held-out + 20 training + 19 .bsdf
+    python benchmarks/experiments/run_reference_bench.py --all-train        # every training material
+    python benchmarks/experiments/run_reference_bench.py --only alum-bronze,paper_blue_rgb   # a quick check
 
 Writes benchmarks/results/<YYYY-MM-DD>.json and .md (``--out-dir``, ``-f`` to overwrite) and prints
 the summary table. Reference tables come from the cache (.cache/brdfz/reference, made by
@@ -22,7 +22,8 @@ import shlex
 import sys
 import time
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
@@ -123,7 +124,7 @@ def main(argv=None) -> int:
             log(f"error: {outs[ext]} exists (use -f or --name)")
             return 1
 
-    command = "python benchmarks/run_reference_bench.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    command = "python benchmarks/experiments/run_reference_bench.py " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
     ctx = BenchContext(pca_k=tuple(int(k) for k in args.pca_k.split(",")), log=log, verbose=1,
                        options={"pca_train": "auto"})
     t0 = time.perf_counter()

@@ -5,7 +5,7 @@ tabulated at the MERL bin centres) through the brdfz plugin, same scene, seed an
 bench (``brdfz.mitsuba.bench``), plus the noise floor. Writes a bench-shaped JSON (``results``
 rows only) that ``benchmarks/mitsuba_bench_compare.py`` merges with bench reports.
 
-    python benchmarks/mitsuba_reference_table.py FILE.bsdf ... --envmap default --out OUT.json
+    python benchmarks/experiments/mitsuba_reference_table.py FILE.bsdf ... --envmap default --out OUT.json
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import os
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 
 def main():

@@ -1,6 +1,6 @@
 #!/usr/bin/env python
 """fp32 vs int8 decoder on one training table (gold-paint from the cache): 2-thread decode time and
-rendering PSNR under the default environment.    python benchmarks/int8_decoder_check.py"""
+rendering PSNR under the default environment.    python benchmarks/experiments/int8_decoder_check.py"""
 import time
 from brdfz.bench.envmap import default_envmap
 from brdfz.bench.render import LitSphere, psnr

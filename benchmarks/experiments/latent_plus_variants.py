@@ -17,7 +17,7 @@ corrections within that budget to the same FIT renders and scores each with the 
 
 None of these is in the format: the script only measures whether one would be worth adding.
 
-    python benchmarks/latent_plus_variants.py --name 2026-12-16c-latent-plus-variants \
+    python benchmarks/experiments/latent_plus_variants.py --name 2026-12-16c-latent-plus-variants \
         .cache/brdfz/nbrdf/{aluminium,blue-fabric,natural-209,gray-plastic,pvc,white-fabric2}.binary \
         ../shared/data/rgl/{cardboard_rgb,satin_purple_rgb,vch_golden_yellow_rgb}.bsdf
 """
@@ -32,9 +32,10 @@ import time
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # latent_inputs
 
 from latent_inputs import latent_input  # noqa: E402
 

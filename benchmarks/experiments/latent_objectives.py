@@ -16,7 +16,7 @@ With the latent fixed at the released encoder's output, each family of ``latent_
 
 Scored with the bench protocol (128x128, 512 lights; default, Grace, Uffizi).
 
-    python benchmarks/latent_objectives.py --name 2026-12-16e-latent-objectives --iterations 30 --families c6 \\
+    python benchmarks/experiments/latent_objectives.py --name 2026-12-16e-latent-objectives --iterations 30 --families c6 \\
         .cache/brdfz/nbrdf/{gray-plastic,aluminium,blue-fabric}.binary ../shared/data/rgl/{cardboard_rgb,satin_purple_rgb}.bsdf
 """
 
@@ -30,9 +30,10 @@ import time
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
-sys.path.insert(0, HERE)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # latent_inputs
 
 from latent_ceiling import NPZ, Head, Target, corrected_fr, fit_family, parse_families  # noqa: E402
 from latent_inputs import latent_input  # noqa: E402

@@ -13,13 +13,13 @@ bench's. Printed at the end: mean gain over the encoder's latent of the kept can
 refined latent and of the encoder's latent with a correction, per set; ``*_s`` in the JSON is the
 choose_latent time.
 
-    python benchmarks/latent_fit_environments.py benchmarks/results/2026-12-16c-latent-fit-environments.json \
+    python benchmarks/experiments/latent_fit_environments.py benchmarks/results/2026-12-16c-latent-fit-environments.json \
         .cache/brdfz/nbrdf/{aluminium,blue-fabric,natural-209,gray-plastic,pvc,white-fabric2,brass,yellow-paint,gold-metallic-paint2,violet-acrylic,black-obsidian,specular-green-phenolic}.binary \
         ../shared/data/rgl/{cardboard_rgb,satin_purple_rgb,acrylic_felt_purple_rgb,paper_blue_rgb}.bsdf
 """
 import os, sys, time, json
 import numpy as np
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 import brdfz.runtime.guard as guard
 from brdfz.bench.envmap import report_envmaps
 from brdfz.bench.render import LitSphere, ReferenceScorer

@@ -3,7 +3,7 @@
 (per tensor or per column) after the fact and render (bench renderer, 64x64 sphere, 128 lights,
 default / Grace / Uffizi): the evidence behind the layout of the ``mixed`` dtype.
 
-    BRDFZ_THREADS=1 python benchmarks/mainnet_layer_sensitivity.py black-oxidized-steel blue-fabric
+    BRDFZ_THREADS=1 python benchmarks/experiments/mainnet_layer_sensitivity.py black-oxidized-steel blue-fabric
 
 Inputs are NBRDF MERL tables (.cache/brdfz/nbrdf/NAME.binary); the mainNet is encoded as
 ``brdfz encode --mode mainnet --dtype float16`` does, with the model that has a hyperNet (np7).
@@ -18,7 +18,8 @@ import sys
 
 import numpy as np
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+# This script lives in benchmarks/experiments/; HERE is benchmarks/, where results/ is.
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
 
 from brdfz.archive.mainnet import quantize_int8, quantize_int8_columns  # noqa: E402
