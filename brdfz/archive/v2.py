@@ -16,7 +16,6 @@ import zlib
 import numpy as np
 
 from . import layout as L
-from .codec import Decoded, _encode_body, _Record, decoded_size, plan_body, read_entry_name
 from .compact import decode_compact, encode_compact, is_compact
 from .entries import CORRECTION_SIZES, LatentEntry, ModelEntry, UnknownEntry, text_problem
 from .errors import (
@@ -25,6 +24,7 @@ from .errors import (
 )
 from .frames import compress, decompress, frame_header
 from .metadata import SchemaViolation, decode_metadata_list, encode_metadata_list
+from .records import Decoded, Record, decoded_size, encode_body, plan_body, read_entry_name
 from .varint import VarintError, decode_varint, encode_varint
 
 _U32 = struct.Struct("<I")
@@ -68,7 +68,7 @@ def encode_record(e, models: dict[bytes, int]) -> tuple[bytes, dict | None]:
     if isinstance(e, LatentEntry):
         kind, flags, body = L.KIND_LATENT, 0, _latent_body(e, models[e.model_id])
     else:
-        kind, flags, body = _encode_body(e)
+        kind, flags, body = encode_body(e)
     mflag, compact, meta = _metadata_form(e)
     name = e.name.encode("utf-8")
     if len(body) > L.MAX_BODY_BYTES:
@@ -203,7 +203,7 @@ def decode_v2(mv: memoryview) -> Decoded:
         block_frame = frame_header(block, "metadata block", L.MAX_LIBRARY_METADATA_BYTES, "file header")
 
     # ---- pass 1: entry records
-    records: list[_Record] = []
+    records: list[Record] = []
     names: set[str] = set()
     n_json = 0
     pos = header_size
@@ -232,7 +232,7 @@ def decode_v2(mv: memoryview) -> Decoded:
             raise ReservedBitError(f"{where}: reserved bit set in the entry flags (0x{eflags:02x})", offset=pos + 1)
         name = read_entry_name(mv, p, nlen, where, names)
         p += nlen
-        rec = _Record(i, pos, kind, eflags, name, mv[p:p + clen], mv[p + clen:end])
+        rec = Record(i, pos, kind, eflags, name, mv[p:p + clen], mv[p + clen:end])
         compact, is_json = eflags & L.V2_FLAG_COMPACT_METADATA, eflags & L.V2_FLAG_JSON_METADATA
         if compact and is_json:
             raise MetadataError(f"{rec.where}: invalid metadata: both the compact and the JSON metadata flags are set")
@@ -282,7 +282,7 @@ def decode_v2(mv: memoryview) -> Decoded:
     return Decoded((2, minor), entries, skipped, sizes, header_size)
 
 
-def _compact_plan(rec: _Record):
+def _compact_plan(rec: Record):
     raw = bytes(rec.meta)
 
     def meta_of(outs):
@@ -294,7 +294,7 @@ def _compact_plan(rec: _Record):
     return meta_of
 
 
-def _plan_latent(rec: _Record, models) -> None:
+def _plan_latent(rec: Record, models) -> None:
     body, where = rec.body, rec.where
     if len(body) < 3:
         raise InvalidFieldError(f"{where}: latent body size mismatch ({len(body)} bytes, at least 3)")

@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import BrdfzError
+from .blend import blend
 from .geodesic import ITERATIONS, NODES, _solve, blends_along
 
 ALBEDO_WEIGHT = 1.0  # mu in G = I + mu S^T S (the albedo coordinates scaled by sqrt(mu))
@@ -101,8 +102,6 @@ def appearance_path(space, za, zb, corrections=None, mean_cos: bool = False, nod
 
 def node_corrections(entries, nodes: int = NODES):
     """(per-node corrections, mean_cos) of the line's blends of two latent entries at t = k / (nodes - 1)."""
-    from .mix import blend
-
     out, mc = [], False
     for t in np.linspace(0.0, 1.0, nodes):
         _, corr, mc = blend(entries, [1 - t, t])
@@ -120,6 +119,6 @@ def entries_path(entries, space, nodes: int = NODES, **kw):
 
 def appearance_blends(entries, ts, space, nodes: int = NODES, **kw):
     """[(z, correction, mean_cos), ...] at each t of ``ts`` along the appearance path between two
-    latent entries (the form of ``brdfz.edit.mix.blend``), and the path's info."""
+    latent entries (the form of ``brdfz.edit.blend.blend``), and the path's info."""
     Z, info = entries_path(entries, space, nodes, **kw)
     return blends_along(Z, entries, ts), info

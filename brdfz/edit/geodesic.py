@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import BrdfzError
+from .blend import blend
 
 NODES = 11
 ITERATIONS = 20
@@ -149,7 +150,7 @@ def path_point(Z, t: float) -> np.ndarray:
 
 def geodesic_blends(entries, ts, space, nodes: int = NODES):
     """[(z, correction, mean_cos), ...] at each t of ``ts`` along the geodesic between two latent
-    entries (the form of ``brdfz.edit.mix.blend``), and the path's info."""
+    entries (the form of ``brdfz.edit.blend.blend``), and the path's info."""
     if len(entries) != 2:
         raise BrdfzError("a geodesic blend takes two inputs")
     Z, info = geodesic_path(space, entries[0].z, entries[1].z, nodes)
@@ -159,8 +160,6 @@ def geodesic_blends(entries, ts, space, nodes: int = NODES):
 def blends_along(Z, entries, ts):
     """[(z, correction, mean_cos), ...] at each t of ``ts`` along path ``Z`` between two latent
     entries: the latent from the path, the corrections and mean-cos form as on the line."""
-    from .mix import blend
-
     out = []
     for t in ts:
         _, corr, mc = blend(entries, [1 - t, t])

@@ -17,7 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import BrdfzError
-from .space import model_key, model_label
+from .appearance import entries_path
+from .blend import blend
+from .geodesic import check_path_t, geodesic_path, path_point
+from .space import model_key, model_label, space_for_entry
 
 MIX_SOURCE = "brdfz"
 PATHS = ("line", "geodesic", "appearance")
@@ -56,29 +59,6 @@ def mix_weights(n: int, t: float | None = None, weights=None) -> np.ndarray:
     if t is not None:
         raise BrdfzError(f"-t blends two inputs; give --weights for {n}")
     return np.full(n, 1.0 / n)
-
-
-def mix_latents(latents, weights) -> np.ndarray:
-    Z = np.stack([np.asarray(z, np.float64) for z in latents])
-    return (np.asarray(weights, np.float64)[:, None] * Z).sum(axis=0).astype(np.float32)
-
-
-def blend(entries, weights):
-    """(z, correction, mean_cos) of the weighted blend of latent entries (one model).
-
-    Per-entry decoder corrections (log-gain and mapped offset) blend with the same weights, an
-    entry without one counting as zeros; the mean-cosine form is kept only if every input has it.
-    """
-    from .space import entry_decoding
-
-    w = np.asarray(weights, np.float64)
-    z = mix_latents([e.z for e in entries], w)
-    decs = [entry_decoding(e) for e in entries]
-    corr = None
-    if any(c is not None for c, _ in decs):
-        size = next(np.size(c) for c, _ in decs if c is not None)
-        corr = sum(x * (np.zeros(size) if c is None else np.asarray(c, np.float64)) for x, (c, _) in zip(w, decs))
-    return z, corr, all(m for _, m in decs)
 
 
 def _entry_kwargs(like, correction=None, mean_cos: bool = False, block=None) -> dict:
@@ -125,9 +105,6 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
         raise BrdfzError(f"unknown blend path {path!r} ({', '.join(PATHS)})")
     path_info = None
     if path != "line":
-        from .geodesic import check_path_t, geodesic_path, path_point
-        from .space import space_for_entry
-
         article = "an" if path[0] in "aeiou" else "a"
         if len(entries) != 2:
             raise BrdfzError(f"{article} {path} blend takes two inputs, got {len(entries)}")
@@ -136,8 +113,6 @@ def mix_entries(entries, weights, name: str = "mix", path: str = "line", archive
         if path == "geodesic":
             Z, path_info = geodesic_path(space, first.z, entries[1].z, progress=progress)
         else:
-            from .appearance import entries_path
-
             Z, path_info = entries_path(entries, space, progress=progress)
         z = path_point(Z, float(w[1]))
     formats = {e.metadata.get("source_format", "") for e in entries}
