@@ -8,9 +8,15 @@ settings, all error estimates, the model's name); ``--latent-dtype float32`` kee
 
 from __future__ import annotations
 
+import os
+from typing import Callable
+
+from ..fileio import remove_stale_temps
 from .compact import compact_metadata
+from .container import Archive, read_archive, write_archive
 from .entries import DEFAULT_LATENT_DTYPE, LATENT_DTYPES, LatentEntry, MainnetEntry
 from .errors import InvalidEntryError
+from .lock import DEFAULT_WAIT_SECONDS, library_lock
 
 METADATA_MODES = ("compact", "full")
 DEFAULT_METADATA = "compact"
@@ -19,7 +25,8 @@ DEFAULT_METADATA = "compact"
 # (benchmarks/mainnet_quantization.py; README "mainNet storage").
 DEFAULT_MAINNET_DTYPE = "mixed8"
 
-__all__ = ["DEFAULT_LATENT_DTYPE", "DEFAULT_METADATA", "LATENT_DTYPES", "METADATA_MODES", "stored_form"]
+__all__ = ["DEFAULT_LATENT_DTYPE", "DEFAULT_METADATA", "DEFAULT_WAIT_SECONDS", "LATENT_DTYPES", "METADATA_MODES",
+           "save_archive", "stored_form", "update_library"]
 
 
 def stored_form(entry, metadata: str = DEFAULT_METADATA, latent_dtype: str = DEFAULT_LATENT_DTYPE):
@@ -38,3 +45,52 @@ def stored_form(entry, metadata: str = DEFAULT_METADATA, latent_dtype: str = DEF
     if isinstance(entry, MainnetEntry):
         return MainnetEntry(entry.name, entry.layers, entry.dtype, meta, _payload=entry.quantized_bytes)
     return entry
+
+
+def update_library(path: str, change: Callable[[Archive], Archive | None], wait: float = DEFAULT_WAIT_SECONDS,
+                   create: bool = True) -> Archive:
+    """Apply ``change`` to the library at ``path`` without losing a concurrent writer's update.
+
+    Under the library's exclusive lock (``path + ".lock"``, waiting up to ``wait`` seconds, then
+    :class:`~brdfz.archive.lock.LockTimeoutError`): read the library as it is now (an empty
+    :class:`Archive` if ``path`` is missing and ``create``), call ``change(library)``, which edits it
+    in place or returns a new archive, and write the result atomically (temp file, fsync, rename,
+    fsync of the folder). Temporary files of writers killed mid-write are removed. If ``change``
+    raises, nothing is written. If the bytes come out identical,
+    the file is left untouched. Returns the archive as written.
+
+    Every brdfz command that saves into an existing archive goes through here, so two writers
+    started together both see their changes in the result, in the order they got the lock.
+    """
+    with library_lock(path, wait):
+        remove_stale_temps(path)
+        if os.path.exists(path):
+            lib = read_archive(path)
+            before = lib.to_bytes()
+        elif create:
+            lib, before = Archive(), None
+        else:
+            from ..errors import BrdfzError
+
+            raise BrdfzError("no such library", path)
+        result = change(lib)
+        lib = lib if result is None else result
+        if lib.to_bytes() != before:
+            write_archive(lib, path, force=True)
+    return lib
+
+
+def save_archive(archive: Archive, path: str, force: bool = False, wait: float = DEFAULT_WAIT_SECONDS) -> None:
+    """Write ``archive`` to ``path`` (a whole replacement, so ``force`` is needed if it exists), holding
+    the lock a library writer holds when ``path`` exists: a replacement never lands in the middle of
+    another writer's read-modify-write. ``"-"`` writes stdout."""
+    if path == "-" or not os.path.exists(path):
+        # A new file needs no lock (and gets no sidecar): the atomic write refuses to replace a file
+        # that appeared meanwhile unless ``force``.
+        write_archive(archive, path, force=force)
+        return
+    if not force:
+        write_archive(archive, path, force=False)  # the usual "already exists" error
+    with library_lock(path, wait):
+        remove_stale_temps(path)
+        write_archive(archive, path, force=force)

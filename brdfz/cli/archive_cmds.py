@@ -2,7 +2,8 @@
 
 The verbs follow zip/tar/ar: ``add`` merges archives into a library (creating it), ``extract`` writes
 a new archive with some entries (and the embedded models they need), ``rm`` deletes entries.
-Edits rewrite the library atomically; other outputs are never overwritten without ``-f``.
+Edits hold the library's lock (``LIB.lock``) and rewrite it atomically; other outputs are never
+overwritten without ``-f``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import os
 
 import click
 
-from .common import emit_json, force_option, json_option, quiet_option, verbose_option
+from .common import emit_json, force_option, json_option, quiet_option, verbose_option, wait_option
 
 
 def register(cli: click.Group) -> None:
@@ -151,44 +152,77 @@ def ls_cmd(file, long, as_json):
 
 
 def _write(arc, path, force):
-    from ..archive import write_archive
+    from ..archive.storage import save_archive
 
-    write_archive(arc, path, force=force)
+    save_archive(arc, path, force=force)
+
+
+def sorted_entries(entries) -> list:
+    """The library order of ``add --sort``: BRDF (and unknown) entries by name, then embedded models by
+    name. It depends only on the set of entries, so parts merged in any order give the same bytes."""
+    from ..archive import ModelEntry
+
+    return sorted(entries, key=lambda e: (isinstance(e, ModelEntry), e.name))
 
 
 @click.command("add")
 @click.argument("library", type=click.Path(dir_okay=False))
 @click.argument("sources", nargs=-1, required=True, type=click.Path(dir_okay=False, allow_dash=True))
 @click.option("-f", "--force", is_flag=True, help="Replace entries of the same name already in LIBRARY.")
+@click.option("--sort", "sort_entries", is_flag=True,
+              help="Keep LIBRARY in name order (models last): the same entries give the same bytes "
+                   "whatever order the sources are added in.")
+@wait_option
+@quiet_option
 @verbose_option
-def add_cmd(library, sources, force, verbose):
+@json_option
+def add_cmd(library, sources, force, sort_entries, wait, quiet, verbose, as_json):
     """Add the entries of SOURCES (.brdfz archives) to LIBRARY, creating it if missing.
 
     Embedded models come along; a model already in LIBRARY (same SHA-256) is not added twice.
-    A name already in LIBRARY is an error unless -f. LIBRARY is rewritten atomically.
+    A name already in LIBRARY is an error unless -f. Entries are appended in the order of SOURCES
+    (or, with --sort, kept in name order). LIBRARY is locked while it is read, changed and rewritten
+    atomically, so concurrent adds and removes all take effect.
     """
     from ..archive import Archive, InvalidEntryError, ModelEntry
+    from ..archive.storage import update_library
     from ..errors import BrdfzError
 
-    lib = _read(library) if os.path.exists(library) else Archive()
-    for src in sources:
-        arc = _read(src)
-        for e in arc.entries:
-            if isinstance(e, ModelEntry):
-                have = next((m for m in lib.models() if m.sha256 == e.sha256), None)
-                if have is not None:
-                    if verbose:
-                        click.echo(f"model {e.name!r} already in {library} as {have.name!r}", err=True)
-                    continue
-            if e.name in lib and not force:
-                raise BrdfzError(f"entry {e.name!r} (from {src}) already exists; use -f to replace it", library)
-            try:
-                lib.add(e, replace=force)
-            except InvalidEntryError as err:
-                raise BrdfzError(err.message, src) from None
-            if verbose:
-                click.echo(f"added {e.kind} {e.name!r} from {src}", err=True)
-    _write(lib, library, force=True)
+    parts = [(src, _read(src)) for src in sources]  # read before locking: hold the lock briefly
+    report = {"added": [], "replaced": [], "models_already_present": []}
+    notes: list[str] = []
+
+    def merge(lib):
+        for key in report:
+            report[key].clear()
+        notes.clear()
+        for src, arc in parts:
+            for e in arc.entries:
+                if isinstance(e, ModelEntry):
+                    have = next((m for m in lib.models() if m.sha256 == e.sha256), None)
+                    if have is not None:
+                        report["models_already_present"].append(e.name)
+                        notes.append(f"model {e.name!r} already in {library} as {have.name!r}")
+                        continue
+                replacing = e.name in lib
+                if replacing and not force:
+                    raise BrdfzError(f"entry {e.name!r} (from {src}) already exists; use -f to replace it", library)
+                try:
+                    lib.add(e, replace=force)
+                except InvalidEntryError as err:
+                    raise BrdfzError(err.message, src) from None
+                report["replaced" if replacing else "added"].append(e.name)
+                notes.append(f"{'replaced' if replacing else 'added'} {e.kind} {e.name!r} from {src}")
+        if sort_entries:
+            return Archive(sorted_entries(lib.entries))
+        return None
+
+    lib = update_library(library, merge, wait=wait)
+    if as_json:
+        emit_json({"library": library, **report, "entry_count": len(lib)})
+    elif verbose and not quiet:
+        for line in notes:
+            click.echo(line, err=True)
 
 
 @click.command("extract")
@@ -225,16 +259,30 @@ def extract_cmd(library, names, output, force, quiet):
 @click.command("rm")
 @click.argument("library", type=click.Path(dir_okay=False))
 @click.argument("names", nargs=-1, required=True)
-def rm_cmd(library, names):
-    """Remove entries from LIBRARY (rewritten atomically). Every NAME must exist.
+@wait_option
+@quiet_option
+@verbose_option
+@json_option
+def rm_cmd(library, names, wait, quiet, verbose, as_json):
+    """Remove entries from LIBRARY (locked, rewritten atomically). Every NAME must exist.
 
     Only the named entries go: an embedded model stays until it is named too.
     """
     from ..archive import EntryNotFoundError
+    from ..archive.storage import update_library
 
-    lib = _read(library)
-    for n in dict.fromkeys(names):
-        if n not in lib:
-            raise EntryNotFoundError(f"entry {n!r} not found", library)
-        lib.remove(n)
-    _write(lib, library, force=True)
+    wanted = list(dict.fromkeys(names))
+
+    def remove(lib):
+        for n in wanted:  # all checked before any is removed: a missing name changes nothing
+            if n not in lib:
+                raise EntryNotFoundError(f"entry {n!r} not found", library)
+        for n in wanted:
+            lib.remove(n)
+
+    lib = update_library(library, remove, wait=wait, create=False)
+    if as_json:
+        emit_json({"library": library, "removed": wanted, "entry_count": len(lib)})
+    elif verbose and not quiet:
+        for n in wanted:
+            click.echo(f"removed {n!r} from {library}", err=True)

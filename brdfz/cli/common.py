@@ -11,6 +11,10 @@ force_option = click.option("-f", "--force", is_flag=True, help="Overwrite exist
 quiet_option = click.option("-q", "--quiet", is_flag=True, help="Print nothing but errors.")
 verbose_option = click.option("-v", "--verbose", count=True, help="More detail on stderr.")
 json_option = click.option("--json", "as_json", is_flag=True, help="Machine-readable JSON on stdout.")
+# Library writers hold LIB.lock while they read, change and rewrite LIB (brdfz.archive.lock).
+wait_option = click.option("--wait", "wait", type=click.FloatRange(0), default=60.0, show_default=True,
+                           metavar="SECONDS",
+                           help="How long to wait for another writer's lock on the library, then fail.")
 
 
 def emit_json(obj) -> None:
