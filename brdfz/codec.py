@@ -24,7 +24,7 @@ class EncodeSettings:
     refine: bool = True
     # None: the mode's own. Latent mode: 4 render-space iterations. Mainnet mode: 8 mapped-domain
     # iterations on 4,096 observations, the starting latent its entries have always had (so mainnet
-    # entries are byte-identical to those of 2026-12-15).
+    # entries of the same input stay byte-identical).
     refine_iterations: int | None = None
     refine_points: int | None = None
     # None: "render" in latent mode (the stored latent is judged by renders), "mapped" in mainnet

@@ -15,7 +15,7 @@ def register(cli: click.Group) -> None:
 
 
 # The no-argument run: a diffuse, a glossy dielectric and a metal, the methods a user compares.
-# Three, not four: with a second dielectric the run took 95-136 s on 2 idle cores (2026-12-16),
+# Three, not four: with a second dielectric the run took 95-136 s on 2 idle cores,
 # too close to the 2 minutes a first run should take.
 DEMO_MATERIALS = ("lambert-terracotta", "ggx-red-plastic", "ggx-gold")
 DEMO_METHODS = ("npf,pca-k5,brdfz-latent,brdfz-mainnet",)

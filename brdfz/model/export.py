@@ -9,7 +9,7 @@ Graphs (opset 17, float32):
   decoder.onnx     x [N, 4], z [1, d]  -> y [N, 3]             (mapped values, >= 0)
   encoder.onnx     obs [N, 7] = [x, y] -> rsum [1, R]          (sum of h over the N points)
   aggregator.onnx  r [1, R] (mean of h) -> mu [1, d], logvar [1, d]
-  hypernet.onnx    z [1, d]            -> params [1, P]        (mainNet weights, flat; issue 4)
+  hypernet.onnx    z [1, d]            -> params [1, P]        (mainNet weights, flat)
   mainnet_L.onnx   x [N, 4], W0, b0, ..., W{L-1}, b{L-1} -> y   (weights as inputs: any widths)
 """
 

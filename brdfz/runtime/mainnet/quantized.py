@@ -12,7 +12,7 @@ four generated environments (``runtime/guard``: FIT and CHECK, never a bench env
 spheres, so a candidate can render them well by luck and a bench environment badly) and the
 mapped-domain error on observations not fitted (a lower one is not a better rendering). The one
 kept has the best sum of its two ranks. Per-candidate bench PSNR of 13 materials
-(README "mainNet storage"): loss against float16 0.49 dB mean, worst 3.2, choosing by renders
+(docs/research.md, "mainNet storage"): loss against float16 0.49 dB mean, worst 3.2, choosing by renders
 alone; 0.73 / 3.3 by the error alone; 0.11 / 0.68 by the rank sum.
 """
 
