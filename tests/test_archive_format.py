@@ -103,10 +103,10 @@ def test_golden_vector(row):
             ev = d["eval"]
             ang = np.array(ev["angles"])
             x = mainnet_features(ang[:, 0], ang[:, 1], ang[:, 2])
-            assert np.array_equal(x, np.array(ev["x"], dtype=np.float32))
-            y = mainnet_eval(e, x)
-            np.testing.assert_allclose(y, ev["y"], rtol=1e-5, atol=1e-6)
-            np.testing.assert_allclose(mainnet_brdf(e, ang[:, 0], ang[:, 1], ang[:, 2]), ev["f_r"], rtol=1e-4, atol=1e-7)
+            # brdfz's float32 reader meets the tolerance of spec section 16, as any reader must
+            assert _within("x", x, ev["x"])
+            assert _within("y", mainnet_eval(e, x), ev["y"])
+            assert _within("f_r", mainnet_brdf(e, ang[:, 0], ang[:, 1], ang[:, 2]), ev["f_r"])
             assert ev["f_r"][-1] == [0.0, 0.0, 0.0]  # the below-horizon sample
         elif d["kind"] == "model":
             assert e.sha256_hex == d["sha256"] and len(e.onnx_bytes) == d["model_bytes"]
@@ -147,8 +147,61 @@ def test_vectors_are_up_to_date(tmp_path):
         made = sorted(os.listdir(tmp_path / sub))
         assert made == sorted(f for f in os.listdir(os.path.join(VEC, sub)) if f.endswith((".brdfz", ".json")))
         for f in made:
-            assert (tmp_path / sub / f).read_bytes() == _bytes(f"{sub}/{f}"), f"{sub}/{f} is stale: rerun make_vectors.py"
+            new, old = (tmp_path / sub / f).read_bytes(), _bytes(f"{sub}/{f}")
+            if f.endswith(".brdfz"):  # archive bytes are the contract: exact
+                assert new == old, f"{sub}/{f} is stale: rerun make_vectors.py"
+            else:  # expected contents: the same values (eval numbers are exactly rounded, see exact_eval.py)
+                assert json.loads(new) == json.loads(old), f"{sub}/{f} is stale: rerun make_vectors.py"
     assert (tmp_path / "README.md").read_text() == open(os.path.join(VEC, "README.md")).read()
+
+
+def test_vector_eval_values_do_not_depend_on_numpy_simd(tmp_path):
+    """The eval values come from decimal and rational arithmetic: regenerating them with numpy's
+    SIMD paths switched off gives the same JSON (numpy's own float64 output may change there)."""
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=_disable_simd(), OPENBLAS_CORETYPE="Prescott")
+    if not env["NPY_DISABLE_CPU_FEATURES"]:
+        pytest.skip("this numpy has no optional SIMD features to switch off")
+    import subprocess
+    subprocess.run([sys.executable, os.path.join(VEC, "make_vectors.py"), "--out", str(tmp_path)],
+                   check=True, env=env, capture_output=True)
+    for row in GOLDEN["golden"]:
+        if "mainnet" in row["file"] or "library" in row["file"]:
+            assert json.loads((tmp_path / row["expected"]).read_text()) == _load(row["expected"]), row["expected"]
+
+
+def test_exact_eval_agrees_with_float64_arithmetic():
+    """The decimal/rational reference of the vectors is the float64 computation, less its rounding."""
+    sys.path.insert(0, VEC)
+    import exact_eval
+
+    rng = np.random.default_rng(3)
+    ang = np.stack([rng.uniform(0, 1.5, 40), rng.uniform(0, 1.5, 40), rng.uniform(0, 3.1, 40)], -1)
+    layers = random_layers(DEFAULT_WIDTHS, seed=11)
+    ev = exact_eval.eval_at(layers, ang.tolist())
+    x = mainnet_features(ang[:, 0], ang[:, 1], ang[:, 2])
+    assert np.all(np.abs(np.array(ev["x"], np.float32).view(np.int32) - x.view(np.int32)) <= 1)  # <= 1 ulp
+    h = np.array(ev["x"], np.float64)
+    for W, b in layers:
+        h = np.maximum(h @ W.astype(np.float64) + b, 0.0)
+    np.testing.assert_allclose(ev["y"], h, rtol=1e-12, atol=1e-14)
+    ci = np.cos(ang[:, 0]) * np.cos(ang[:, 1]) - np.sin(ang[:, 0]) * np.sin(ang[:, 1]) * np.cos(ang[:, 2])
+    co = np.cos(ang[:, 0]) * np.cos(ang[:, 1]) + np.sin(ang[:, 0]) * np.sin(ang[:, 1]) * np.cos(ang[:, 2])
+    above = (ci > 0) & (co > 0)
+    assert 5 < above.sum() < 40
+    f = np.where(above[:, None], unmap_output(np.array(ev["y"])), 0.0)
+    np.testing.assert_allclose(ev["f_r"], f, rtol=1e-12, atol=0)
+
+
+def _disable_simd() -> str:
+    """numpy's dispatched (non-baseline) CPU features present on this machine."""
+    from numpy._core._multiarray_umath import __cpu_baseline__, __cpu_dispatch__, __cpu_features__
+    return " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f) and f not in __cpu_baseline__)
+
+
+def _within(quantity, got, expected) -> bool:
+    tol = GOLDEN["eval_tolerance"][quantity]
+    got, expected = np.asarray(got, np.float64), np.asarray(expected, np.float64)
+    return bool(np.all(np.abs(got - expected) <= tol["rel"] * np.abs(expected) + tol["abs"]))
 
 
 def test_vectors_are_small():

@@ -73,10 +73,26 @@ def test_shipped_folder_is_the_converters_output(converted):
     for key in ("decoder", "encoder", "aggregator"):
         with open(os.path.join(converted, f"{key}.onnx"), "rb") as a, open(os.path.join(SHIPPED, f"{key}.onnx"), "rb") as b:
             assert a.read() == b.read(), key
+    # The ONNX bytes are exact: the graphs hold copies of the released float32 weights and
+    # constants made by IEEE basic arithmetic, the same on every CPU.
     mine = json.load(open(os.path.join(converted, "model.json")))
     shipped = json.load(open(os.path.join(SHIPPED, "model.json")))
-    for k in ("conventions", "config", "decoder_sha256", "full_grid", "traits", "latent_stats", "source"):
+    for k in ("conventions", "config", "decoder_sha256", "traits", "source"):
         assert mine[k] == shipped[k], k
+    # Sums and means over thousands of float64 values (numpy's and BLAS's SIMD paths differ between
+    # CPUs in the last bits): the same numbers to 1e-12, counts exact.
+    for k in ("full_grid", "latent_stats"):
+        assert _close_tree(mine[k], shipped[k]), k
+
+
+def _close_tree(a, b) -> bool:
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_close_tree(a[k], b[k]) for k in a)
+    if isinstance(a, list):
+        return isinstance(b, list) and len(a) == len(b) and all(_close_tree(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= 1e-12 * max(abs(a), abs(b), 1.0)
+    return a == b
     assert os.path.isfile(os.path.join(converted, "LICENSE-NPs-BRDF.txt"))
 
 

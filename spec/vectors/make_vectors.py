@@ -33,8 +33,9 @@ sys.path.insert(0, HERE)  # vectors_v2
 from brdfz.archive import Archive, LatentEntry, MainnetEntry, ModelEntry, UnknownEntry  # noqa: E402
 from brdfz.archive.codec import compress, encode_archive_v1, encode_entry_v1  # noqa: E402
 from brdfz.archive.mainnet import (  # noqa: E402
-    mainnet_eval, mainnet_features, quantize_int8, random_layers, unmap_output,
+    quantize_int8, random_layers,
 )
+import exact_eval  # noqa: E402
 import vectors_v2  # noqa: E402
 
 MAGIC = b"\x9eBRZ\r\n\x1a\n"
@@ -185,15 +186,7 @@ def expected_entry(e, version="1.0"):
                 d["layers"].append({"W_scale": float(sw), "W_q": qw.tolist(), "b_scale": float(sb), "b_q": qb.tolist()})
         else:
             d["layers"] = [{"W": _nested(W), "b": _floats(b)} for W, b in layers]
-        ang = np.array(EVAL_ANGLES, dtype=np.float64)
-        x = mainnet_features(ang[:, 0], ang[:, 1], ang[:, 2])
-        y = mainnet_eval(layers, x)
-        f = unmap_output(y)
-        a = np.cos(ang[:, 0]) * np.cos(ang[:, 1])
-        b = np.sin(ang[:, 0]) * np.sin(ang[:, 1]) * np.cos(ang[:, 2])
-        f[(a - b <= 0) | (a + b <= 0)] = 0.0
-        d["eval"] = {"angles": EVAL_ANGLES, "x": [_floats(r) for r in x], "y": [_floats(r) for r in y],
-                     "f_r": [[float(v) for v in r] for r in f]}
+        d["eval"] = exact_eval.eval_at(layers, EVAL_ANGLES)
     elif isinstance(e, ModelEntry):
         d.update(format="onnx", sha256=e.sha256_hex, model_bytes=len(e.onnx_bytes),
                  content_hex=e.onnx_bytes.hex() if len(e.onnx_bytes) <= 1024 else None)
@@ -506,7 +499,8 @@ def write_all(folder: str) -> None:
             if f.endswith((".brdfz", ".json")):
                 os.unlink(os.path.join(d, f))
     gold = golden()
-    manifest = {"format_version": "2.0", "zstd_version": ".".join(map(str, zstd.ZSTD_VERSION)), "golden": []}
+    manifest = {"format_version": "2.0", "zstd_version": ".".join(map(str, zstd.ZSTD_VERSION)),
+                "eval_tolerance": exact_eval.READER_TOLERANCE, "golden": []}
     for name, (raw, exp, desc) in gold.items():
         with open(os.path.join(gdir, name + ".brdfz"), "wb") as f:
             f.write(raw)
@@ -538,7 +532,9 @@ generated too). See spec/FORMAT.md section 16 for what a conforming decoder must
   Latent values are given as numbers and as little-endian hex (`z_le_hex`); int8 mainNet weights as
   per-tensor `*_scale` and `*_q` (value = float32(scale) * q); float16/float32 ones as numbers, which
   are exact float32 values. `eval` gives features `x`, network output `y` and `f_r` at six
-  `(theta_h, theta_d, phi_d)` triples. The embedded model in `library` is placeholder bytes, not a
+  `(theta_h, theta_d, phi_d)` triples: each the correctly rounded value of spec section 10's
+  definition (`exact_eval.py`: decimal and rational arithmetic, so the same numbers on every CPU);
+  a float32 reader meets them within `eval_tolerance` of `golden/manifest.json` (section 16). The embedded model in `library` is placeholder bytes, not a
   real ONNX model (the format treats model bytes as opaque).
 - `malformed/NAME.brdfz`: an invalid archive with exactly one defect; `malformed/manifest.json`
   gives the error category it must produce (FORMAT.md section 13.2) and a substring of brdfz's
