@@ -1,0 +1,214 @@
+/* brdfz.h: read .brdfz archives (spec/FORMAT.md, versions 2.x and 1.x) and evaluate their BRDFs.
+ *
+ * C99. Depends on libzstd (>= 1.4) and libm. No global state, no printing: every call returns a
+ * brdfz_result and, when given a brdfz_error, fills it with a one-line message naming the problem.
+ * An opened archive is immutable, so any number of threads may read and evaluate it at once.
+ *
+ *     brdfz_archive *arc;
+ *     brdfz_error err;
+ *     if (brdfz_open_file("gold.brdfz", NULL, &arc, &err) != BRDFZ_OK) { puts(err.message); ... }
+ *     const brdfz_mainnet *net;
+ *     if (brdfz_get_mainnet(arc, 0, &net, &err) == BRDFZ_OK)
+ *         brdfz_mainnet_eval(net, wi, wo, n, rgb, &err);     // f_r in 1/sr, linear RGB
+ *     brdfz_close(arc);
+ *
+ * Opening validates the whole file as spec section 13 requires (CRC-32, zstd frames, metadata
+ * JSON and schema, weights, SHA-256 of embedded models): a file with any defect is rejected as a
+ * whole, with the category of spec section 13.2.
+ */
+#ifndef BRDFZ_H
+#define BRDFZ_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define BRDFZ_VERSION_STRING "0.1.0"
+
+/* ------------------------------------------------------------------------------ results */
+
+typedef enum brdfz_result {
+    BRDFZ_OK = 0,
+    /* the categories of spec section 13.2: the file is not a valid archive */
+    BRDFZ_BAD_MAGIC = 1,
+    BRDFZ_TRUNCATED = 2,
+    BRDFZ_UNSUPPORTED_VERSION = 3,
+    BRDFZ_CHECKSUM = 4,
+    BRDFZ_RESERVED_BIT = 5,
+    BRDFZ_LIMIT = 6,
+    BRDFZ_UNKNOWN_KIND = 7,
+    BRDFZ_INVALID_FIELD = 8,
+    BRDFZ_TRAILING_DATA = 9,
+    BRDFZ_COMPRESSION = 10,
+    BRDFZ_METADATA = 11,
+    BRDFZ_MODEL_HASH = 12,
+    /* not about the file's contents */
+    BRDFZ_IO = 13,            /* the file cannot be opened or read */
+    BRDFZ_OUT_OF_MEMORY = 14, /* the allocator returned NULL */
+    BRDFZ_BAD_ARGUMENT = 15,  /* a NULL pointer, an index out of range, an entry of another kind */
+    BRDFZ_NOT_FOUND = 16      /* brdfz_find_entry: no entry of that name */
+} brdfz_result;
+
+/* The category's name as spec section 13.2 spells it ("truncated", "checksum", ...; "ok", "io",
+ * "out_of_memory", "bad_argument", "not_found"). Never NULL. */
+const char *brdfz_result_name(brdfz_result result);
+
+typedef struct brdfz_error {
+    brdfz_result code;
+    int32_t entry;     /* index of the entry concerned, -1 if none */
+    int64_t offset;    /* byte offset in the file, -1 if not known */
+    char message[320]; /* one line, NUL-terminated, e.g. "entry #1 (byte 233): entry checksum mismatch" */
+} brdfz_error;
+
+/* ------------------------------------------------------------------------------ options */
+
+/* Zero-initialised (or NULL) means defaults: malloc/free. Every allocation of the library goes
+ * through alloc/free; libzstd's decompression context is the one exception (zstd's stable API
+ * allocates it with malloc). */
+typedef struct brdfz_options {
+    void *(*alloc)(void *user_data, size_t size);
+    void (*free)(void *user_data, void *ptr);
+    void *user_data;
+} brdfz_options;
+
+/* ------------------------------------------------------------------------------ archives */
+
+typedef struct brdfz_archive brdfz_archive;
+
+/* Parse and fully validate `size` bytes. The bytes are copied where needed: `data` may be freed
+ * after the call. On failure *out is NULL and nothing is left allocated. */
+brdfz_result brdfz_open_memory(const void *data, size_t size, const brdfz_options *options,
+                               brdfz_archive **out, brdfz_error *error);
+
+/* Read the whole file (at most 1 GiB, spec section 12), then brdfz_open_memory. */
+brdfz_result brdfz_open_file(const char *path, const brdfz_options *options, brdfz_archive **out,
+                             brdfz_error *error);
+
+/* Release everything of the archive (its entries, mainnets and strings). NULL is allowed. */
+void brdfz_close(brdfz_archive *archive);
+
+void brdfz_version(const brdfz_archive *archive, int *major, int *minor);
+
+/* Entries in file order, entries of unknown optional kinds included (kind BRDFZ_KIND_UNKNOWN). */
+size_t brdfz_entry_count(const brdfz_archive *archive);
+
+typedef enum brdfz_kind {
+    BRDFZ_KIND_UNKNOWN = 0, /* an entry of a kind this library does not know, flagged Optional */
+    BRDFZ_KIND_LATENT = 1,
+    BRDFZ_KIND_MAINNET = 2,
+    BRDFZ_KIND_MODEL = 3
+} brdfz_kind;
+
+typedef struct brdfz_entry_info {
+    const char *name;      /* NUL-terminated UTF-8, owned by the archive */
+    size_t name_length;    /* bytes, without the NUL */
+    brdfz_kind kind;
+    int kind_code;         /* the Kind byte of the record (4-255 for BRDFZ_KIND_UNKNOWN) */
+    size_t record_bytes;   /* bytes of the entry record in the file, its check included */
+    size_t body_bytes;     /* bytes of the record's Body field (as stored, compressed) */
+    size_t decoded_bytes;  /* bytes of its decompressed payload (mainnet weights, model file), else 0 */
+} brdfz_entry_info;
+
+brdfz_result brdfz_get_entry_info(const brdfz_archive *archive, size_t index, brdfz_entry_info *out,
+                                  brdfz_error *error);
+
+/* Index of the entry named `name` (compared as bytes); BRDFZ_NOT_FOUND if there is none. */
+brdfz_result brdfz_find_entry(const brdfz_archive *archive, const char *name, size_t *index,
+                              brdfz_error *error);
+
+/* The entry's metadata object as JSON text (UTF-8, NUL-terminated, owned by the archive): the
+ * object's text as stored (1.x entry metadata, or its element of the 2.0 metadata block), the
+ * object a compact metadata field stands for (spec section 9.3), or "{}" when there is none.
+ * *length (may be NULL) receives its length in bytes. */
+brdfz_result brdfz_get_metadata(const brdfz_archive *archive, size_t index, const char **json,
+                                size_t *length, brdfz_error *error);
+
+/* ------------------------------------------------------------------------------ latent entries */
+
+#define BRDFZ_MAX_LATENT_DIM 64
+
+typedef struct brdfz_latent {
+    uint32_t dim;                      /* 1 to 64 */
+    float z[BRDFZ_MAX_LATENT_DIM];     /* the latent, converted exactly to float32 */
+    int z_dtype;                       /* how it is stored: 1 float32, 2 float16 */
+    uint8_t model_id[16];              /* first 16 bytes of the decoder model's SHA-256 */
+    int has_model_sha256;              /* 1.x entries name the full SHA-256 */
+    uint8_t model_sha256[32];
+    const char *model_name;            /* "" when not recorded; owned by the archive */
+    int correction_kind;               /* 0 none; 1 gain/offset, 2 mean-cosine input, 3 both */
+    uint32_t correction_count;         /* 6 for kinds 1 and 3, else 0 */
+    float correction[6];
+    int64_t model_entry;               /* index of the embedded model entry that decodes it, or -1 */
+} brdfz_latent;
+
+brdfz_result brdfz_get_latent(const brdfz_archive *archive, size_t index, brdfz_latent *out,
+                              brdfz_error *error);
+
+/* ------------------------------------------------------------------------------ model entries */
+
+/* The embedded model file (ONNX bytes, SHA-256 checked at open), owned by the archive. */
+brdfz_result brdfz_get_model(const brdfz_archive *archive, size_t index, const uint8_t **bytes,
+                             size_t *size, uint8_t sha256[32], brdfz_error *error);
+
+/* ------------------------------------------------------------------------------ mainnet entries */
+
+typedef enum brdfz_dtype {
+    BRDFZ_DTYPE_FLOAT32 = 1,
+    BRDFZ_DTYPE_FLOAT16 = 2,
+    BRDFZ_DTYPE_INT8 = 3,
+    BRDFZ_DTYPE_MIXED = 4,
+    BRDFZ_DTYPE_MIXED8 = 5
+} brdfz_dtype;
+
+typedef struct brdfz_mainnet brdfz_mainnet; /* owned by its archive; dequantized to float32 */
+
+brdfz_result brdfz_get_mainnet(const brdfz_archive *archive, size_t index, const brdfz_mainnet **out,
+                               brdfz_error *error);
+
+brdfz_dtype brdfz_mainnet_dtype(const brdfz_mainnet *net);
+/* Number of dense layers L; widths[0..L] (n0 = 4, nL = 3) through *widths (owned by the net). */
+uint32_t brdfz_mainnet_layers(const brdfz_mainnet *net, const uint16_t **widths);
+/* Layer l (0-based): W row-major of shape (widths[l], widths[l + 1]) and b of widths[l + 1] values,
+ * the float32 values the stored weights stand for (spec section 7.2). */
+brdfz_result brdfz_mainnet_layer(const brdfz_mainnet *net, uint32_t layer, const float **W,
+                                 const float **b, brdfz_error *error);
+
+/* f_r (1/sr, linear RGB) for n direction pairs in the local shading frame (z = the normal):
+ * wi[3k..3k+2] and wo[3k..3k+2] unit vectors, rgb[3k..3k+2] the result; 0 where wi.z <= 0 or
+ * wo.z <= 0. Float32 throughout; the features come from the directions by the trig-free form of
+ * spec section 10. Thread-safe. */
+brdfz_result brdfz_mainnet_eval(const brdfz_mainnet *net, const float *wi, const float *wo, size_t n,
+                                float *rgb, brdfz_error *error);
+
+/* The same at Rusinkiewicz angles angles[3k..3k+2] = (theta_h, theta_d, phi_d) in radians: the
+ * features are computed from the angles in double and rounded once to float32, and the horizon
+ * rule uses cos theta_i, cos theta_o of the angles (spec section 10). */
+brdfz_result brdfz_mainnet_eval_angles(const brdfz_mainnet *net, const double *angles, size_t n,
+                                       float *rgb, brdfz_error *error);
+
+#define BRDFZ_MERL_TH 90
+#define BRDFZ_MERL_TD 90
+#define BRDFZ_MERL_PD 180
+#define BRDFZ_MERL_BINS (90 * 90 * 180)
+
+/* The bin-centre angles of MERL bin (i, j, k) (spec section 11), bin = (i * 90 + j) * 180 + k. */
+void brdfz_merl_bin_angles(uint32_t bin, double angles[3]);
+
+/* f_r at the centres of the MERL bins bins[0..n-1] (each below BRDFZ_MERL_BINS); 0 for a bin
+ * whose centre is below the horizon. */
+brdfz_result brdfz_mainnet_eval_bins(const brdfz_mainnet *net, const uint32_t *bins, size_t n,
+                                     float *rgb, brdfz_error *error);
+
+/* The whole 90 x 90 x 180 MERL table: rgb[3 * bin + c] = f_r (1/sr) of channel c at the bin's
+ * centre, -1 for a bin whose centre is below the horizon (MERL's "missing"). rgb holds
+ * 3 * BRDFZ_MERL_BINS floats. */
+brdfz_result brdfz_mainnet_merl_table(const brdfz_mainnet *net, float *rgb, brdfz_error *error);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* BRDFZ_H */

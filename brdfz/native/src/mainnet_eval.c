@@ -1,0 +1,303 @@
+/* Batched mainNet evaluation in float32 (spec section 10). Points go through the network in
+ * blocks of BZ_BLOCK, each activation stored point-minor (a[i][p]), so every inner loop runs over
+ * the points of a block with one weight broadcast: contiguous, branch-free, and vectorized by the
+ * compiler for whatever SIMD the user's CFLAGS allow (-O3 -march=native, or portable by default). */
+#include <math.h>
+#include <string.h>
+
+#include "internal.h"
+
+#ifndef BZ_BLOCK
+#define BZ_BLOCK 32
+#endif
+#define STACK_WIDTH 64 /* widest layer evaluated with stack scratch; wider nets allocate */
+#define HALF_PI_F 1.57079632679489661923f
+#define HALF_PI 1.57079632679489661923
+
+typedef struct scratch {
+    float *a, *b;
+} scratch;
+
+/* out[j][p] = relu(b[j] + sum_i W[i][j] in[i][p]), four outputs at a time to reuse each input load */
+static void dense_relu(const float *restrict W, const float *restrict bias, uint32_t nin, uint32_t nout,
+                       const float *restrict in, float *restrict out)
+{
+    uint32_t i, j = 0;
+    int p;
+    for (; j + 4 <= nout; j += 4) {
+        float acc0[BZ_BLOCK], acc1[BZ_BLOCK], acc2[BZ_BLOCK], acc3[BZ_BLOCK];
+        for (p = 0; p < BZ_BLOCK; p++) {
+            acc0[p] = bias[j];
+            acc1[p] = bias[j + 1];
+            acc2[p] = bias[j + 2];
+            acc3[p] = bias[j + 3];
+        }
+        for (i = 0; i < nin; i++) {
+            const float *x = in + (size_t)i * BZ_BLOCK, *w = W + (size_t)i * nout + j;
+            float w0 = w[0], w1 = w[1], w2 = w[2], w3 = w[3];
+            for (p = 0; p < BZ_BLOCK; p++) {
+                acc0[p] += w0 * x[p];
+                acc1[p] += w1 * x[p];
+                acc2[p] += w2 * x[p];
+                acc3[p] += w3 * x[p];
+            }
+        }
+        for (p = 0; p < BZ_BLOCK; p++) {
+            out[(size_t)j * BZ_BLOCK + p] = acc0[p] > 0.0f ? acc0[p] : 0.0f;
+            out[(size_t)(j + 1) * BZ_BLOCK + p] = acc1[p] > 0.0f ? acc1[p] : 0.0f;
+            out[(size_t)(j + 2) * BZ_BLOCK + p] = acc2[p] > 0.0f ? acc2[p] : 0.0f;
+            out[(size_t)(j + 3) * BZ_BLOCK + p] = acc3[p] > 0.0f ? acc3[p] : 0.0f;
+        }
+    }
+    for (; j < nout; j++) {
+        float acc[BZ_BLOCK];
+        for (p = 0; p < BZ_BLOCK; p++)
+            acc[p] = bias[j];
+        for (i = 0; i < nin; i++) {
+            const float *x = in + (size_t)i * BZ_BLOCK;
+            float w = W[(size_t)i * nout + j];
+            for (p = 0; p < BZ_BLOCK; p++)
+                acc[p] += w * x[p];
+        }
+        for (p = 0; p < BZ_BLOCK; p++)
+            out[(size_t)j * BZ_BLOCK + p] = acc[p] > 0.0f ? acc[p] : 0.0f;
+    }
+}
+
+/* The network on the features x[4][BZ_BLOCK] (in s->a); y[3][BZ_BLOCK] is returned. */
+static const float *network(const brdfz_mainnet *net, scratch *s)
+{
+    float *in = s->a, *out = s->b, *t;
+    uint32_t l;
+    for (l = 0; l < net->layers; l++) {
+        dense_relu(net->W[l], net->b[l], net->widths[l], net->widths[l + 1], in, out);
+        t = in, in = out, out = t;
+    }
+    return in;
+}
+
+/* f_r = expm1^4(0.15 y) for the first `count` points of a block, 0 where mask[p] is 0. */
+static void unmap(const float *y, const unsigned char *mask, size_t count, float *rgb)
+{
+    size_t p;
+    int c;
+    for (p = 0; p < count; p++) {
+        for (c = 0; c < 3; c++) {
+            float v = 0.0f;
+            if (mask[p]) {
+                v = 0.15f * y[c * BZ_BLOCK + p];
+                v = expm1f(expm1f(expm1f(expm1f(v))));
+            }
+            rgb[3 * p + c] = v;
+        }
+    }
+}
+
+static brdfz_result scratch_open(const brdfz_mainnet *net, float *stack, scratch *s, brdfz_error *error)
+{
+    if (net->max_width <= STACK_WIDTH) {
+        s->a = stack;
+        s->b = stack + STACK_WIDTH * BZ_BLOCK;
+        return BRDFZ_OK;
+    }
+    s->a = (float *)bz_calloc(net->alloc, (size_t)2 * net->max_width * BZ_BLOCK, sizeof(float));
+    if (!s->a)
+        return bz_fail(error, BRDFZ_OUT_OF_MEMORY, -1, -1, "out of memory for the evaluation scratch");
+    s->b = s->a + (size_t)net->max_width * BZ_BLOCK;
+    return BRDFZ_OK;
+}
+
+static void scratch_close(const brdfz_mainnet *net, float *stack, scratch *s)
+{
+    if (s->a != stack)
+        bz_free(net->alloc, s->a);
+}
+
+/* The features of spec section 10 from unit directions, by the trig-free form: no acos, no
+ * atan2(0, 0), and the rotations by phi_h and theta_h done with their cosines and sines taken
+ * straight from h. Returns 0 below the horizon. */
+static int direction_features(const float *wi, const float *wo, float x[4])
+{
+    float hx, hy, hz, len, r, c, s, tx, ty, tz, dx, dy, dz, q, theta_h, theta_d;
+    if (!(wi[2] > 0.0f) || !(wo[2] > 0.0f)) {
+        x[0] = x[1] = x[2] = 0.0f, x[3] = 1.0f;
+        return 0;
+    }
+    hx = wi[0] + wo[0], hy = wi[1] + wo[1], hz = wi[2] + wo[2];
+    len = sqrtf(hx * hx + hy * hy + hz * hz);
+    hx /= len, hy /= len, hz /= len;
+    r = sqrtf(hx * hx + hy * hy);
+    theta_h = atan2f(r, hz);
+    if (r > 0.0f)
+        c = hx / r, s = hy / r;
+    else
+        c = 1.0f, s = 0.0f;
+    tx = c * wi[0] + s * wi[1];
+    ty = -s * wi[0] + c * wi[1];
+    tz = wi[2];
+    dx = hz * tx - r * tz;
+    dy = ty;
+    dz = r * tx + hz * tz;
+    q = dx * dx + dy * dy;
+    theta_d = atan2f(sqrtf(q), dz);
+    x[0] = sqrtf(theta_h / HALF_PI_F);
+    x[1] = theta_d / HALF_PI_F;
+    x[2] = q > 0.0f ? 2.0f * dx * dy / q : 0.0f;
+    x[3] = q > 0.0f ? (dx * dx - dy * dy) / q : 1.0f;
+    return 1;
+}
+
+/* The features from Rusinkiewicz angles in double, rounded once to float32; 0 below the horizon. */
+static int angle_features(double th, double td, double pd, float x[4])
+{
+    double a = cos(th) * cos(td), b = sin(th) * sin(td) * cos(pd);
+    x[0] = (float)sqrt((th > 0.0 ? th : 0.0) / HALF_PI);
+    x[1] = (float)(td / HALF_PI);
+    x[2] = (float)sin(2.0 * pd);
+    x[3] = (float)cos(2.0 * pd);
+    return a - b > 0.0 && a + b > 0.0;
+}
+
+typedef int (*features_fn)(const void *src, size_t k, float x[4]);
+
+static int from_dirs(const void *src, size_t k, float x[4])
+{
+    const float *const *d = (const float *const *)src;
+    return direction_features(d[0] + 3 * k, d[1] + 3 * k, x);
+}
+
+static int from_angles(const void *src, size_t k, float x[4])
+{
+    const double *a = (const double *)src + 3 * k;
+    return angle_features(a[0], a[1], a[2], x);
+}
+
+static int from_bins(const void *src, size_t k, float x[4])
+{
+    double a[3];
+    brdfz_merl_bin_angles(((const uint32_t *)src)[k], a);
+    return angle_features(a[0], a[1], a[2], x);
+}
+
+static brdfz_result run(const brdfz_mainnet *net, features_fn features, const void *src, size_t n, float *rgb,
+                        brdfz_error *error)
+{
+    float stack[2 * STACK_WIDTH * BZ_BLOCK];
+    unsigned char mask[BZ_BLOCK];
+    scratch s = {NULL, NULL};
+    size_t start;
+    brdfz_result r;
+    if (!net || (n && (!src || !rgb)))
+        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_eval: NULL argument");
+    r = scratch_open(net, stack, &s, error);
+    if (r != BRDFZ_OK)
+        return r;
+    for (start = 0; start < n; start += BZ_BLOCK) {
+        size_t count = n - start < BZ_BLOCK ? n - start : BZ_BLOCK, p;
+        float x[4];
+        for (p = 0; p < BZ_BLOCK; p++) {
+            if (p < count)
+                mask[p] = (unsigned char)features(src, start + p, x);
+            else
+                x[0] = x[1] = x[2] = x[3] = 0.0f, mask[p] = 0;
+            s.a[p] = x[0], s.a[BZ_BLOCK + p] = x[1], s.a[2 * BZ_BLOCK + p] = x[2], s.a[3 * BZ_BLOCK + p] = x[3];
+        }
+        unmap(network(net, &s), mask, count, rgb + 3 * start);
+    }
+    scratch_close(net, stack, &s);
+    return bz_ok(error);
+}
+
+brdfz_result brdfz_mainnet_eval(const brdfz_mainnet *net, const float *wi, const float *wo, size_t n,
+                                float *rgb, brdfz_error *error)
+{
+    const float *dirs[2];
+    dirs[0] = wi, dirs[1] = wo;
+    if (n && (!wi || !wo))
+        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_eval: NULL direction array");
+    return run(net, from_dirs, dirs, n, rgb, error);
+}
+
+brdfz_result brdfz_mainnet_eval_angles(const brdfz_mainnet *net, const double *angles, size_t n,
+                                       float *rgb, brdfz_error *error)
+{
+    return run(net, from_angles, angles, n, rgb, error);
+}
+
+brdfz_result brdfz_mainnet_eval_bins(const brdfz_mainnet *net, const uint32_t *bins, size_t n,
+                                     float *rgb, brdfz_error *error)
+{
+    size_t k;
+    for (k = 0; k < n && bins; k++)
+        if (bins[k] >= BRDFZ_MERL_BINS)
+            return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_eval_bins: bin %lu is not below %d",
+                           (unsigned long)bins[k], BRDFZ_MERL_BINS);
+    return run(net, from_bins, bins, n, rgb, error);
+}
+
+void brdfz_merl_bin_angles(uint32_t bin, double angles[3])
+{
+    uint32_t k = bin % BRDFZ_MERL_PD, j = (bin / BRDFZ_MERL_PD) % BRDFZ_MERL_TD, i = bin / (BRDFZ_MERL_PD * BRDFZ_MERL_TD);
+    double t = (i + 0.5) / BRDFZ_MERL_TH;
+    angles[0] = t * t * HALF_PI;
+    angles[1] = (j + 0.5) / BRDFZ_MERL_TD * HALF_PI;
+    angles[2] = (k + 0.5) / BRDFZ_MERL_PD * 3.14159265358979323846;
+}
+
+brdfz_result brdfz_mainnet_merl_table(const brdfz_mainnet *net, float *rgb, brdfz_error *error)
+{
+    /* per-axis features and cosines once; the bins above the horizon in blocks */
+    float x0[BRDFZ_MERL_TH], x1[BRDFZ_MERL_TD], x2[BRDFZ_MERL_PD], x3[BRDFZ_MERL_PD];
+    double cth[BRDFZ_MERL_TH], sth[BRDFZ_MERL_TH], ctd[BRDFZ_MERL_TD], std_[BRDFZ_MERL_TD], cpd[BRDFZ_MERL_PD];
+    float stack[2 * STACK_WIDTH * BZ_BLOCK], out[3 * BZ_BLOCK];
+    unsigned char ones[BZ_BLOCK];
+    uint32_t where[BZ_BLOCK], bin;
+    size_t fill = 0, p;
+    scratch s = {NULL, NULL};
+    brdfz_result r;
+    if (!net || !rgb)
+        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_merl_table: NULL argument");
+    for (bin = 0; bin < BRDFZ_MERL_PD; bin++) {
+        double a[3];
+        float x[4];
+        brdfz_merl_bin_angles(bin, a); /* i = j = 0, k = bin */
+        angle_features(a[0], a[1], a[2], x);
+        x2[bin] = x[2], x3[bin] = x[3], cpd[bin] = cos(a[2]);
+        if (bin < BRDFZ_MERL_TH) {
+            brdfz_merl_bin_angles(bin * BRDFZ_MERL_PD * BRDFZ_MERL_TD + bin * BRDFZ_MERL_PD, a);
+            angle_features(a[0], a[1], a[2], x);
+            x0[bin] = x[0], x1[bin] = x[1];
+            cth[bin] = cos(a[0]), sth[bin] = sin(a[0]), ctd[bin] = cos(a[1]), std_[bin] = sin(a[1]);
+        }
+    }
+    r = scratch_open(net, stack, &s, error);
+    if (r != BRDFZ_OK)
+        return r;
+    memset(ones, 1, sizeof ones);
+    for (bin = 0; bin <= BRDFZ_MERL_BINS; bin++) {
+        if (bin < BRDFZ_MERL_BINS) {
+            uint32_t k = bin % BRDFZ_MERL_PD, j = (bin / BRDFZ_MERL_PD) % BRDFZ_MERL_TD,
+                     i = bin / (BRDFZ_MERL_PD * BRDFZ_MERL_TD);
+            double a = cth[i] * ctd[j], b = sth[i] * std_[j] * cpd[k];
+            if (!(a - b > 0.0 && a + b > 0.0)) {
+                rgb[3 * (size_t)bin] = rgb[3 * (size_t)bin + 1] = rgb[3 * (size_t)bin + 2] = -1.0f;
+                continue;
+            }
+            s.a[fill] = x0[i], s.a[BZ_BLOCK + fill] = x1[j];
+            s.a[2 * BZ_BLOCK + fill] = x2[k], s.a[3 * BZ_BLOCK + fill] = x3[k];
+            where[fill++] = bin;
+            if (fill < BZ_BLOCK)
+                continue;
+        } else if (!fill) {
+            break;
+        }
+        for (p = fill; p < BZ_BLOCK; p++)
+            s.a[p] = s.a[BZ_BLOCK + p] = s.a[2 * BZ_BLOCK + p] = s.a[3 * BZ_BLOCK + p] = 0.0f;
+        unmap(network(net, &s), ones, fill, out);
+        for (p = 0; p < fill; p++)
+            memcpy(rgb + 3 * (size_t)where[p], out + 3 * p, 3 * sizeof(float));
+        fill = 0;
+    }
+    scratch_close(net, stack, &s);
+    return bz_ok(error);
+}
