@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "brdfz.cli.bench_cmd",
     "brdfz.cli.render_cmd",
     "brdfz.cli.edit_cmds",
+    "brdfz.cli.convert_cmd",
     "brdfz.cli.export_cmd",
 )
 

@@ -193,3 +193,72 @@ def finetune_layers(layers, x, y, steps: int, seed: int = 0, weights=None, lr: f
 def mapped_rmse(layers, x, y) -> float:
     d = mainnet_eval_numpy(layers, x).astype(np.float64) - np.asarray(y, np.float64)
     return float(np.sqrt(np.mean(d * d)))
+
+
+# --- Objectives: which points the fine-tuning set is made of ---------------------------------
+#
+# The fine-tuning loss is always a mapped-domain MSE, but the points it is taken over decide what
+# it measures. "mapped" draws them uniformly (over the observations or the MERL bins): the NP's own
+# training loss, which barely notices a peak of f_r ~ 500 that comes out 30-40% low, because the
+# mapping is ~log^4. "highlight" draws a share of them in proportion to the first-order *linear*
+# render error a mapped error causes there,
+#     (df/dy)^2 cos(theta_i)^2 cos(theta_o) x (the measure of the (w_i, w_o) pairs the point stands for),
+# (cos theta_o: an orthographic camera's pixels per unit normal), and the rest uniformly, so that
+# neither the highlight nor the dim rest of the lobe is left to chance. Drawing the points (with
+# replacement) rather than weighting them keeps every mini-batch informative: the linear weights
+# span ~1e9 from the diffuse floor to a sharp peak.
+OBJECTIVES = ("mapped", "highlight")
+HIGHLIGHT_SHARE = 0.5  # share of the fine-tuning points drawn by the linear render weight
+
+
+def dfr_dy(f) -> np.ndarray:
+    """d f_r / d y of the mapping f = expm1^4(Y_SCALE y), at f_r values f (any shape)."""
+    from ...features import Y_SCALE
+
+    v = np.clip(np.asarray(f, np.float64), 0, None)
+    out = np.full(v.shape, Y_SCALE)
+    for _ in range(4):  # d expm1(u)/du = 1 + expm1(u), from the outermost expm1 inwards
+        out *= 1.0 + v
+        v = np.log1p(v)
+    return out
+
+
+def merl_bin_measure(theta_h, theta_d) -> np.ndarray:
+    """Measure of the (w_i, w_o) pairs in the MERL bins at these bin centres, up to a constant:
+    d w_i d w_o = 4 cos theta_d d w_h d w_d, with theta_h's bins growing as (2i + 1) (the
+    sqrt-spaced axis), theta_d's and phi_d's uniform."""
+    i = np.floor(np.sqrt(np.asarray(theta_h, np.float64) / (np.pi / 2)) * 90)
+    width_h = (2 * np.clip(i, 0, 89) + 1) / 8100.0
+    return np.cos(theta_d) * np.sin(theta_d) * np.sin(theta_h) * width_h
+
+
+def render_weights(theta_h, theta_d, phi_d, f, measure) -> np.ndarray:
+    """Per point: the squared linear render error one unit of mapped error causes (see above),
+    channels averaged; ``measure``: what each point stands for (:func:`merl_bin_measure` for bins)."""
+    from ...geometry import cos_terms
+
+    ci, co = cos_terms(theta_h, theta_d, phi_d)
+    g = dfr_dy(f)
+    w = np.mean(g * g, axis=1) * np.clip(ci, 0, None) ** 2 * np.clip(co, 0, None) * np.asarray(measure, np.float64)
+    return np.where(np.isfinite(w), w, 0.0)
+
+
+def objective_points(n: int, k: int, objective: str, weights=None, seed: int = 0, salt: int = 1,
+                     share: float = HIGHLIGHT_SHARE) -> np.ndarray:
+    """Indices (sorted, k of them) into n candidate points that make up a fine-tuning set.
+
+    ``mapped``: k distinct points uniformly (all n when n <= k). ``highlight``: round(share k)
+    drawn with replacement in proportion to ``weights`` (:func:`render_weights`), the others
+    uniformly without replacement."""
+    if objective not in OBJECTIVES:
+        raise BrdfzError(f"unknown fine-tuning objective {objective!r} (one of {', '.join(OBJECTIVES)})")
+    rng = np.random.default_rng([seed, salt])
+    if objective == "mapped" or weights is None:
+        return np.arange(n) if n <= k else np.sort(rng.choice(n, size=k, replace=False))
+    w = np.asarray(weights, np.float64)
+    total = float(w.sum())
+    k_hi = int(round(share * k)) if total > 0 else 0
+    k_lo = min(n, k - k_hi)
+    lo = rng.choice(n, size=k_lo, replace=False)
+    hi = rng.choice(n, size=k_hi, replace=True, p=w / total) if k_hi else np.zeros(0, np.int64)
+    return np.sort(np.concatenate([lo, hi]))

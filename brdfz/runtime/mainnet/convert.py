@@ -1,0 +1,168 @@
+"""Latent entries -> standalone mainnet entries (``brdfz convert LIB --to mainnet``).
+
+A latent entry needs the shared ONNX decoder; a mainnet entry needs nothing but its own 2.5 KB of
+weights, so every tool that reads mainnets (the C library, the shader exporter) can render any
+library once its latents are converted. Per latent entry:
+
+1. its dense MERL table is decoded exactly as ``brdfz decode`` does (correction and mean-cos form
+   included): that table, not the original material, is the target, so the conversion needs
+   nothing but the library;
+2. the start is the hyperNet's mainNet for z when the entry's model ships one (else, or when it
+   fits worse, a generic random mainNet);
+3. fine-tuning on the table's bins under the ``highlight`` objective (``finetune.OBJECTIVES``):
+   half of the points drawn by the linear render error a mapped error causes, so sharp peaks
+   (f_r ~ 500 at theta_h = 0) keep their height; the int8 dtypes then continue the float16 fit
+   through their rounding and choose a checkpoint by renders of the latent's table under the
+   generated environments and by the objective's error on held-out bins (``quantized``).
+
+Deterministic: fixed seeds, single-threaded torch products, and nothing measured in time is
+stored, so the same library gives the same bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...archive.storage import DEFAULT_MAINNET_DTYPE
+from ...errors import BrdfzError, ModelError
+from .finetune import OBJECTIVES, finetune_layers, mapped_rmse, merl_bin_measure, objective_points, render_weights
+from .network import DEFAULT_WIDTHS, init_layers, widths_of
+from .quantization import DTYPES, QUANTIZED_DTYPES
+from .quantized import mapped_error, quantized_continuation, render_score, stored_or_none
+
+CONVERT_POINTS = 65536  # bins fine-tuned on (of the ~1.1M above the horizon)
+CONVERT_EVAL_POINTS = 65536  # bins the stored network is judged on (another draw)
+
+
+@dataclass
+class ConvertSettings:
+    dtype: str = DEFAULT_MAINNET_DTYPE
+    steps: int = 1000
+    seed: int = 0
+    objective: str = "highlight"  # one of finetune.OBJECTIVES
+    points: int = CONVERT_POINTS
+
+    def check(self) -> None:
+        if self.dtype not in DTYPES:
+            raise BrdfzError(f"unknown mainnet dtype {self.dtype!r} (one of {', '.join(DTYPES)})")
+        if self.objective not in OBJECTIVES:
+            raise BrdfzError(f"unknown objective {self.objective!r} (one of {', '.join(OBJECTIVES)})")
+        if self.steps < 0 or self.points < 1:
+            raise BrdfzError("steps must be >= 0 and points >= 1")
+
+
+def table_targets(table):
+    """(features (N, 4) float32, mapped y (N, 3) float32, render weights (N,)) of a dense table's
+    bins above the horizon, in the order ``decode_mainnet_table`` writes them."""
+    from ...brdf import MERL_SCALE, merl_geometric_mask, merl_grid_angles
+    from ...features import map_values
+    from ..model import merl_grid_features
+
+    mask = merl_geometric_mask()
+    f = table.stored[mask] * MERL_SCALE
+    ok = np.all(np.isfinite(f) & (table.stored[mask] >= 0), axis=1)
+    if not ok.any():
+        raise BrdfzError(f"entry {table.name!r}: its decoded table has no valid bins")
+    th, td, pd = (g[mask] for g in merl_grid_angles())
+    x = merl_grid_features()
+    f = np.where(ok[:, None], f, 0.0)
+    w = render_weights(th, td, pd, f, merl_bin_measure(th, td)) * ok
+    return x[ok], map_values(f[ok]), w[ok]
+
+
+def _start_layers(runtime, z, widths):
+    """The hyperNet's mainNet for z, or None when the entry's model has no (usable) hyperNet."""
+    from .encode import hypernet_layers
+
+    if runtime is None or not hasattr(runtime, "has"):
+        return None
+    try:
+        if not runtime.has("hypernet"):
+            return None
+        layers = hypernet_layers(runtime, z)
+    except ModelError:
+        return None
+    return layers if widths_of(layers) == tuple(widths) else None
+
+
+def fit_table(table, settings: ConvertSettings, start=None, widths=DEFAULT_WIDTHS):
+    """A stored (rounded to ``settings.dtype``) mainNet fitted to a dense MERL table.
+
+    Returns (layers, info): info holds the mapped-domain RMSE of the start and of the stored
+    network on held-out bins (uniform ones, comparable with encode's numbers), and whether the
+    fit started from the hyperNet (1) or a generic mainNet (0)."""
+    settings.check()
+    x, y, w = table_targets(table)
+    n = x.shape[0]
+    tr = objective_points(n, settings.points, settings.objective, w, settings.seed, salt=1)
+    ev = objective_points(n, CONVERT_EVAL_POINTS, settings.objective, w, settings.seed, salt=2)
+    uni = objective_points(n, CONVERT_EVAL_POINTS, "mapped", None, settings.seed, salt=3)
+    xt, yt, xe, ye = x[tr], y[tr], x[ev], y[ev]
+    error = mapped_error(xe, ye)
+    generic = init_layers(tuple(widths), settings.seed, y_mean=yt.mean(0))
+    candidates = [s for s in (start, generic) if s is not None]
+    errs = [error(s) for s in candidates]
+    first = candidates[int(np.argmin(errs))]
+    info = {"finetune_from_hypernet": int(start is not None and first is start)}
+    dtype = settings.dtype
+    quantized = dtype in QUANTIZED_DTYPES and settings.steps > 0
+    tuned, _ = finetune_layers(first, xt, yt, settings.steps, seed=settings.seed,
+                               qat_dtype="float16" if quantized else dtype)
+    if quantized:
+        tuned = stored_or_none(tuned, "float16") or tuned
+        score = render_score(table.to_observations())
+        stored, info["qat_checkpoint"] = quantized_continuation(
+            tuned, xt, yt, np.ones(xt.shape[0], np.float32), dtype, settings.seed, score, error)
+    else:
+        stored = stored_or_none(tuned, dtype)
+    first_q = stored_or_none(first, dtype)
+    if stored is None or (first_q is not None and not error(stored) <= error(first_q)):
+        stored = first_q  # never store something that fits worse than where it started
+    if stored is None:
+        raise BrdfzError(f"entry {table.name!r}: the fitted mainNet has weights that {dtype} cannot store")
+    with np.errstate(all="ignore"):
+        if start is not None:
+            s_q = stored_or_none(start, dtype)
+            if s_q is not None:
+                info["hypernet_mapped_rmse"] = mapped_rmse(s_q, x[uni], y[uni])
+        info["mainnet_mapped_rmse"] = mapped_rmse(stored, x[uni], y[uni])
+    return stored, {k: float(f"{v:.4g}") for k, v in info.items() if np.isfinite(v)}
+
+
+def converted_metadata(entry, settings: ConvertSettings, info: dict) -> dict:
+    """The latent entry's metadata, with what made the mainnet: the conversion's settings under
+    ``encoder``, its errors (against the latent's table) under ``errors``, and the latent it was
+    converted from under ``extra.converted_from``."""
+    meta = {k: v for k, v in dict(entry.metadata).items() if k not in ("encoder", "errors")}
+    old_encoder = entry.metadata.get("encoder")
+    extra = dict(meta.get("extra") or {}) if isinstance(meta.get("extra"), dict) else {}
+    source = {"kind": "latent", "model_id": bytes(entry.model_id).hex()}
+    if getattr(entry, "model_name", ""):
+        source["model_name"] = entry.model_name
+    source["z"] = [float(f"{v:.6g}") for v in np.asarray(entry.z, np.float32)]
+    if getattr(entry, "correction", None) is not None:
+        source["correction_kind"] = int(entry.correction[0])
+    if isinstance(old_encoder, dict) and old_encoder:
+        source["encoder"] = old_encoder
+    extra["converted_from"] = source
+    meta["encoder"] = {"name": "brdfz convert", "mode": "mainnet", "mainnet_dtype": settings.dtype,
+                       "finetune_steps": settings.steps, "objective": settings.objective, "seed": settings.seed}
+    meta["errors"] = {k: v for k, v in info.items() if k.endswith("mapped_rmse")}
+    meta["extra"] = extra
+    return meta
+
+
+def convert_entry(entry, archive=None, settings: ConvertSettings | None = None, runtime=None):
+    """A latent entry -> (MainnetEntry with the same name, info). ``runtime``: the entry's model
+    (default: the one ``brdfz decode`` would use)."""
+    from ...archive import MainnetEntry
+    from ...codec import decode_entry, runtime_for
+
+    settings = settings or ConvertSettings()
+    settings.check()
+    runtime = runtime or runtime_for(entry, archive)
+    table = decode_entry(entry, archive, runtime)
+    layers, info = fit_table(table, settings, start=_start_layers(runtime, entry.z, DEFAULT_WIDTHS))
+    return MainnetEntry(entry.name, layers, settings.dtype, converted_metadata(entry, settings, info)), info
