@@ -29,15 +29,27 @@ def _rot_y(v: np.ndarray, a: np.ndarray) -> np.ndarray:
 
 
 def dirs_to_rusinkiewicz(wi: np.ndarray, wo: np.ndarray):
-    """(wi, wo) unit vectors (..., 3) -> (theta_h, theta_d, phi_d) with phi_d in [0, 2 pi)."""
+    """(wi, wo) unit vectors (..., 3) -> (theta_h, theta_d, phi_d) with phi_d in [0, 2 pi).
+
+    The trig-free form of spec/FORMAT.md section 10: angles only from atan2 of well-scaled pairs,
+    and wi's part across h taken as (wi - wo) / 2, which has no cancellation where wi ~ wo (acos of
+    h.z or of wi.h near 1 loses half the digits, and more when |wi| is not exactly 1). wi == wo
+    gives theta_d = 0, phi_d = 0; h on the normal gives phi_h = 0.
+    """
     wi = np.asarray(wi, dtype=np.float64)
     wo = np.asarray(wo, dtype=np.float64)
     h = _normalize(wi + wo)
-    theta_h = np.arccos(np.clip(h[..., 2], -1.0, 1.0))
-    phi_h = np.arctan2(h[..., 1], h[..., 0])
-    d = _rot_y(_rot_z(wi, -phi_h), -theta_h)
-    theta_d = np.arccos(np.clip(d[..., 2], -1.0, 1.0))
-    phi_d = np.mod(np.arctan2(d[..., 1], d[..., 0]), 2 * np.pi)
+    r = np.hypot(h[..., 0], h[..., 1])  # sin theta_h
+    theta_h = np.arctan2(r, h[..., 2])
+    safe = np.where(r > 0, r, 1.0)
+    c = np.where(r > 0, h[..., 0] / safe, 1.0)  # cos phi_h
+    s = np.where(r > 0, h[..., 1] / safe, 0.0)  # sin phi_h
+    p = 0.5 * (wi - wo)
+    tx = c * p[..., 0] + s * p[..., 1]  # rotate_z(p, -phi_h), then rotate_y(., -theta_h)
+    dx = h[..., 2] * tx - r * p[..., 2]
+    dy = -s * p[..., 0] + c * p[..., 1]
+    theta_d = np.arctan2(np.hypot(dx, dy), np.sum(wi * h, axis=-1))
+    phi_d = np.mod(np.arctan2(dy, dx), 2 * np.pi)
     return theta_h, theta_d, phi_d
 
 

@@ -13,8 +13,8 @@ import tempfile
 
 import numpy as np
 
-from ..archive.mainnet import mainnet_brdf
-from ..geometry import dirs_to_rusinkiewicz
+from ..archive.mainnet import mainnet_brdf, mainnet_features, unmap_output
+from ..geometry import cos_terms, dirs_to_rusinkiewicz
 
 C_FLAGS = ("-std=c99", "-pedantic", "-O2", "-Wall", "-Wextra", "-Werror")
 
@@ -83,10 +83,20 @@ def all_pairs(groups) -> tuple[np.ndarray, np.ndarray]:
     return (np.concatenate([g[0] for g in groups.values()]), np.concatenate([g[1] for g in groups.values()]))
 
 
-def reference_eval(entry, wi, wo) -> np.ndarray:
-    """The float64 reference f_r (N, 3) of a mainNet entry at float32 directions."""
+def reference_eval(entry, wi, wo, network: str = "float32") -> np.ndarray:
+    """The reference f_r (N, 3) of a mainNet entry at float32 directions: angles and output mapping
+    in float64, features rounded to float32, the network in float32 (the spec's reference,
+    ``mainnet_brdf``) or, with ``network="float64"``, in float64 (free of summation noise)."""
     th, td, pd = dirs_to_rusinkiewicz(np.asarray(wi, np.float64), np.asarray(wo, np.float64))
-    return mainnet_brdf(entry.stored_layers(), th, td, pd)
+    if network == "float32":
+        return mainnet_brdf(entry.stored_layers(), th, td, pd)
+    h = mainnet_features(th, td, pd).astype(np.float64)
+    for W, b in entry.stored_layers():
+        h = np.maximum(h @ W.astype(np.float64) + b.astype(np.float64), 0.0)
+    f = unmap_output(h)
+    ci, co = cos_terms(th, td, pd)
+    f[(ci <= 0) | (co <= 0)] = 0.0
+    return f
 
 
 def relative_error(got, ref, floor: float) -> np.ndarray:

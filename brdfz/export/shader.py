@@ -122,38 +122,60 @@ vec4 {p}_features(vec3 wi, vec3 wo) {{
 """
 
 
+def _blocks(W: np.ndarray, b: np.ndarray):
+    """A layer as 4x4 blocks: (mat4 blocks in row-major block order, each column-major; vec4 biases).
+
+    Block (io, jo) maps inputs 4 io..4 io+3 to outputs 4 jo..4 jo+3: column c, row r holds
+    W[4 io + c][4 jo + r], so that ``M * v`` is that block's part of ``v @ W``. Padding is 0,
+    which keeps the padded activations at relu(0) = 0.
+    """
+    n_in, n_out = W.shape
+    i4, o4 = -(-n_in // 4), -(-n_out // 4)
+    Wp = np.zeros((4 * i4, 4 * o4), np.float32)
+    Wp[:n_in, :n_out] = W
+    bp = np.zeros(4 * o4, np.float32)
+    bp[:n_out] = b
+    mats = [Wp[4 * io:4 * io + 4, 4 * jo:4 * jo + 4].ravel() for io in range(i4) for jo in range(o4)]
+    return i4, o4, mats, bp
+
+
 def glsl_source(entry, prefix: str = DEFAULT_PREFIX) -> str:
     """GLSL (ES 3.00 and desktop 3.30+) defining ``vec3 {prefix}_eval(vec3 wi, vec3 wo)``.
 
     wi, wo: unit vectors in the local shading frame (normal +z). Returns f_r in 1/sr, linear RGB,
     0 below the horizon. The including shader sets the float precision (``precision highp float;``).
     Global symbols: ``{prefix}_eval``, ``{prefix}_features``, ``{prefix}_expm1``, ``{prefix}_W1``,
-    ``{prefix}_B1``, ...
+    ``{prefix}_B1``, ... Each layer is stored as 4x4 blocks (``mat4``, zero-padded): one
+    matrix-vector product per block, what GPUs do fastest, and a quarter of the scalar code.
     """
     layers = _check(entry, prefix)
     p = prefix
     out = [_header(entry, layers, "glsl", p), "\n"]
+    shapes = []
     for i, (W, b) in enumerate(layers, 1):
-        out.append(f"const float {p}_W{i}[{W.size}] = float[{W.size}](\n{_array_body(W, 'glsl')});\n")
-        out.append(f"const float {p}_B{i}[{b.size}] = float[{b.size}](\n{_array_body(b, 'glsl')});\n")
+        i4, o4, mats, bp = _blocks(W, b)
+        shapes.append((i4, o4))
+        body = ",\n".join(f"    mat4({', '.join(float32_literal(v, 'glsl') for v in m)})" for m in mats)
+        out.append(f"const mat4 {p}_W{i}[{len(mats)}] = mat4[{len(mats)}](\n{body});\n")
+        vecs = ",\n".join(f"    vec4({', '.join(float32_literal(v, 'glsl') for v in bp[4 * k:4 * k + 4])})"
+                           for k in range(o4))
+        out.append(f"const vec4 {p}_B{i}[{o4}] = vec4[{o4}](\n{vecs});\n")
     out.append("\n" + _GLSL_FEATURES.format(p=p) + "\n")
     out.append(f"// f_r(wi, wo) in 1/sr, linear RGB; wi, wo unit vectors, local frame, normal = +z\n"
                f"vec3 {p}_eval(vec3 wi, vec3 wo) {{\n"
                f"    if (wi.z <= 0.0 || wo.z <= 0.0) return vec3(0.0);         // below the horizon\n"
-               f"    vec4 x = {p}_features(wi, wo);\n"
-               f"    float h0[4];\n"
-               f"    h0[0] = x.x; h0[1] = x.y; h0[2] = x.z; h0[3] = x.w;\n")
-    for i, (W, _) in enumerate(layers, 1):
-        n_in, n_out = W.shape
-        out.append(f"    float h{i}[{n_out}];\n"
-                   f"    for (int j = 0; j < {n_out}; ++j) {{\n"
-                   f"        float a = {p}_B{i}[j];\n"
-                   f"        for (int i = 0; i < {n_in}; ++i) a += h{i - 1}[i] * {p}_W{i}[i * {n_out} + j];\n"
-                   f"        h{i}[j] = max(a, 0.0);                                 // ReLU, the last layer too\n"
+               f"    vec4 h0[1];\n"
+               f"    h0[0] = {p}_features(wi, wo);\n")
+    for i, (i4, o4) in enumerate(shapes, 1):
+        out.append(f"    vec4 h{i}[{o4}];\n"
+                   f"    for (int j = 0; j < {o4}; ++j) {{\n"
+                   f"        vec4 a = {p}_B{i}[j];\n"
+                   f"        for (int i = 0; i < {i4}; ++i) a += {p}_W{i}[i * {o4} + j] * h{i - 1}[i];\n"
+                   f"        h{i}[j] = max(a, vec4(0.0));                           // ReLU, the last layer too\n"
                    f"    }}\n")
-    last = f"h{len(layers)}"
+    last = f"h{len(layers)}[0]"
     out.append("    return vec3(" + ", ".join(
-        f"{p}_expm1({p}_expm1({p}_expm1({p}_expm1(0.15 * {last}[{k}]))))" for k in range(3)) + ");\n}\n")
+        f"{p}_expm1({p}_expm1({p}_expm1({p}_expm1(0.15 * {last}.{k}))))" for k in "xyz") + ");\n}\n")
     return "".join(out)
 
 
@@ -188,9 +210,9 @@ static void {p}_features(const float wi[3], const float wo[3], float x[4])
 }}
 
 /* f_r from the network's output y: expm1 four times (in double), +inf beyond float's range */
-static float {p}_unmap(float y)
+static float {p}_unmap(double y)
 {{
-    double v = expm1(expm1(expm1(expm1(0.15 * (double)y))));
+    double v = expm1(expm1(expm1(expm1(0.15 * y))));
     return v > FLT_MAX ? HUGE_VALF : (float)v;
 }}
 """
@@ -199,8 +221,10 @@ static float {p}_unmap(float y)
 def c_source(entry, prefix: str = DEFAULT_PREFIX) -> str:
     """C99 defining ``void {prefix}_eval(const float wi[3], const float wo[3], float out[3])``.
 
-    Static const weights; needs only libm (``-lm``). The network runs in float (the spec's
-    reference precision), the features and the output mapping in double. Other symbols are
+    Static const float weights; needs only libm (``-lm``). The features are computed in double
+    and rounded to float, as the spec says; the network and the output mapping run in double, so
+    the result is the float32 network's value without its summation noise (which the mapping
+    amplifies up to ~10x where f_r is large). Other symbols are
     ``static`` and prefixed too, so several exported entries can share one translation unit.
     """
     layers = _check(entry, prefix)
@@ -214,19 +238,21 @@ def c_source(entry, prefix: str = DEFAULT_PREFIX) -> str:
     out.append(f"/* f_r(wi, wo) in 1/sr, linear RGB, into out[3]; wi, wo unit vectors, local frame, normal = +z */\n"
                f"void {p}_eval(const float wi[3], const float wo[3], float out[3]);\n"
                f"void {p}_eval(const float wi[3], const float wo[3], float out[3])\n{{\n"
-               f"    float a[{max(widest, 4)}], b[{max(widest, 4)}];\n"
+               f"    float x[4];\n"
+               f"    double a[{max(widest, 4)}], b[{max(widest, 4)}];\n"
                f"    int i, j;\n"
                f"    if (wi[2] <= 0.0f || wo[2] <= 0.0f) {{                  /* below the horizon */\n"
                f"        out[0] = out[1] = out[2] = 0.0f;\n"
                f"        return;\n"
                f"    }}\n"
-               f"    {p}_features(wi, wo, a);\n")
+               f"    {p}_features(wi, wo, x);\n"
+               f"    for (i = 0; i < 4; ++i) a[i] = x[i];\n")
     for i, (W, _) in enumerate(layers, 1):
         n_in, n_out = W.shape
         out.append(f"    for (j = 0; j < {n_out}; ++j) {{\n"
-                   f"        float acc = {p}_B{i}[j];\n"
+                   f"        double acc = {p}_B{i}[j];\n"
                    f"        for (i = 0; i < {n_in}; ++i) acc += a[i] * {p}_W{i}[i * {n_out} + j];\n"
-                   f"        b[j] = acc > 0.0f ? acc : 0.0f;                      /* ReLU, the last layer too */\n"
+                   f"        b[j] = acc > 0.0 ? acc : 0.0;                        /* ReLU, the last layer too */\n"
                    f"    }}\n"
                    f"    for (j = 0; j < {n_out}; ++j) a[j] = b[j];\n")
     out.append("".join(f"    out[{k}] = {p}_unmap(a[{k}]);\n" for k in range(3)) + "}\n")
