@@ -9,7 +9,8 @@ import sys
 import click
 
 from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_MAINNET_DTYPE, DEFAULT_METADATA
-from .common import Progress, emit_json, force_option, json_option, quiet_option, verbose_option
+from .common import (Progress, emit_json, force_option, jobs_option, json_option, quiet_option, verbose_option,
+                     wait_option)
 
 
 def register(cli: click.Group) -> None:
@@ -57,91 +58,175 @@ def _default_output(path: str, new_ext: str) -> str:
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("-k", "--keep", is_flag=True, help="Keep input files (the default).")
 @click.option("--rm", "remove_input", is_flag=True, help="Remove input files after a successful encode.")
+@click.option("-u", "--update", is_flag=True,
+              help="Add to the existing output (a library with -o, else each input's .brdfz) instead of "
+                   "refusing it: inputs whose entry is there with the same source digest (input bytes and "
+                   "settings) are skipped, changed ones re-encoded in place, finished entries saved as they "
+                   "come; a re-run after an interruption does only what is left.")
+@jobs_option
+@wait_option
 @force_option
 @quiet_option
 @verbose_option
 @json_option
 def encode(inputs, output, mode, refine, iterations, refine_objective, correction, mainnet_dtype, finetune_steps, fraction, entry_name,
-           embed_model, model_path, seed, keep, remove_input, force, quiet, verbose, as_json, latent_dtype,
-           metadata_mode):
-    """Encode MERL .binary / RGL .bsdf files ('-' = stdin) into .brdfz archives."""
-    from ..archive import Archive, ModelEntry, write_archive
-    from ..archive.storage import stored_form
-    from ..codec import EncodeSettings, encode_observations
+           embed_model, model_path, seed, keep, remove_input, update, jobs, wait, force, quiet, verbose, as_json,
+           latent_dtype, metadata_mode):
+    """Encode MERL .binary / RGL .bsdf files ('-' = stdin) into .brdfz archives.
+
+    A failing input is reported (its name and the reason) and the others are still encoded and
+    written; the exit status is then 1. Entries keep the order of INPUTS for any -j.
+    """
+    from ..archive import Archive, ModelEntry, read_archive
+    from ..batch.digest import entry_digest, source_digest
+    from ..batch.encode_job import EncodeJob, encode_job, runtime_for_job
+    from ..batch.library_batch import LibraryBatch
+    from ..batch.workers import resolve_jobs, run_tasks
+    from ..codec import EncodeSettings
     from ..errors import BrdfzError
     from ..fileio import read_input
-    from ..formats import load_observations
     from ..runtime.embedded import embedded_metadata
-    from ..runtime.model import NPRuntime
+    from ..runtime.model import default_model
 
     if keep and remove_input:
         raise click.UsageError("-k/--keep and --rm contradict each other")
     if entry_name and len(inputs) > 1:
         raise click.UsageError("--name needs a single input")
+    if update and force:
+        raise click.UsageError("-u/--update keeps what is up to date; -f replaces the output whole: pick one")
     if "-" in inputs and output is None:
         output = "-"
+    if output == "-" and update:
+        raise click.UsageError("--update needs an output file, not stdout")
     if output == "-" and sys.stdout.isatty():
         raise BrdfzError("refusing to write binary data to a terminal (use -o FILE)")
-    from ..runtime.model import default_model
-
-    runtime = NPRuntime(model_path or (None if mode == "latent" else default_model(mode)))
+    if inputs.count("-") > 1:
+        raise click.UsageError("standard input can be read only once")
     if correction and mode != "latent":
         raise click.UsageError("--correction is for latent entries (--mode latent)")
+    names = [entry_name or ("stdin" if p == "-" else os.path.splitext(os.path.basename(p))[0]) for p in inputs]
+    if output is not None:
+        twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
+        if twice is not None:
+            raise click.UsageError(f"two inputs would make entries named {twice!r} in one archive")
+    model = model_path or (None if mode == "latent" else default_model(mode))
+    runtime = runtime_for_job(model)  # a missing or broken model is one error before any work
     correction = (mode == "latent") if correction is None else correction
     settings = EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations,
                               refine_objective=refine_objective, correction=correction, fraction=fraction,
                               seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps)
-    jobs = []  # (input, output or None for library mode)
-    if output is None:
-        for p in inputs:
-            jobs.append((p, _default_output(p, ".brdfz")))
-        for _, out in jobs:
-            if os.path.exists(out) and not force:
-                raise BrdfzError("already exists; use -f to overwrite", out)
-    rows, entries = [], []
-    with Progress(len(inputs), "encoding", quiet) as bar:
-        for p in inputs:
-            data = read_input(p) if p == "-" else _read(p)
-            obs = load_observations(p, data)
-            res = encode_observations(obs, runtime, settings, source_file=p, name=entry_name)
-            res.entry = stored_form(res.entry, metadata_mode, latent_dtype)
-            entries.append(res.entry)
-            rows.append({"input": p, "entry": res.entry.name, "mode": mode, "observations": res.n_observations,
-                         "seconds": {k: round(v, 4) for k, v in res.seconds.items()}})
-            if res.candidates:
-                rows[-1].update(kept=res.choice, check_psnr=res.candidates)
-            if output is None:
-                arch = Archive([res.entry])
-                if embed_model and mode == "latent":
-                    arch.add(ModelEntry(runtime.name, runtime.decoder_bytes, embedded_metadata(runtime)))
-                write_archive(arch, _default_output(p, ".brdfz"), force=force)
-                rows[-1]["output"] = _default_output(p, ".brdfz")
-                rows[-1]["bytes"] = os.path.getsize(rows[-1]["output"])
+    fields = dict(settings.__dict__)
+    per_input = output is None
+    outputs = [_default_output(p, ".brdfz") for p in inputs] if per_input else [output] * len(inputs)
+    if not update and not force:
+        for out in dict.fromkeys(outputs):
+            if out != "-" and os.path.exists(out):
+                raise BrdfzError("already exists; use -f to overwrite or -u to add to it", out)
+    # What identifies an entry's making, for --update (the digest is stored only when asked for).
+    shaping = {"settings": fields, "name": entry_name, "metadata": metadata_mode, "latent_dtype": latent_dtype,
+               "model_sha256": runtime.sha256.hex()}
+    tasks, rows, skipped = [], [None] * len(inputs), set()
+    stdin_data = read_input("-") if "-" in inputs else None
+    known = {}
+    if update and not per_input and os.path.exists(output):
+        known = {entry_digest(e): e.name for e in read_archive(output).entries}
+    for i, p in enumerate(inputs):
+        digest = None
+        if update:
+            data = stdin_data if p == "-" else _read(p)
+            digest = source_digest(data, p, shaping)
+            have = known.get(digest)
+            if per_input and os.path.exists(outputs[i]):
+                try:
+                    have = next((e.name for e in read_archive(outputs[i]).entries if entry_digest(e) == digest), None)
+                except BrdfzError:
+                    have = None  # not an archive we can read: encode it again
+            if have is not None:
+                skipped.add(i)
+                rows[i] = {"input": p, "entry": have, "output": outputs[i], "status": "up to date"}
+        tasks.append(EncodeJob(p, fields, model, metadata_mode, latent_dtype, entry_name, digest,
+                               stdin_data if p == "-" else None))
+    todo = [i for i in range(len(inputs)) if i not in skipped]
+    model_entry = None
+    if embed_model and mode == "latent":
+        model_entry = ModelEntry(runtime.name, runtime.decoder_bytes, embedded_metadata(runtime))
+    library = None if per_input else LibraryBatch(output, len(inputs), model_entry, checkpoint=update,
+                                                  force=force, wait=wait)
+    for i in skipped:
+        if library is not None:
+            library.settle(i, None)
+    failures = []
+    n_jobs = resolve_jobs(jobs, len(todo))
+    with Progress(len(todo), "encoding", quiet) as bar:
+        for k, outcome in enumerate(run_tasks(encode_job, [tasks[i] for i in todo], n_jobs), 1):
+            i = todo[outcome.index]
+            if outcome.ok:
+                entry, row = outcome.value["entry"], outcome.value["row"]
+                row.update(status="encoded", output=outputs[i])
+                rows[i] = row
+                try:
+                    if library is not None:
+                        library.settle(i, entry)
+                    else:
+                        arch = Archive([entry])
+                        if model_entry is not None:
+                            arch.add(model_entry)
+                        _save(arch, outputs[i], force or update, wait)
+                        row["bytes"] = os.path.getsize(outputs[i])
+                except BrdfzError as e:
+                    if library is not None:
+                        raise  # the library itself cannot be written: stop, what was saved stays
+                    outcome.error = " ".join(str(e).split())
+            if not outcome.ok:
+                failures.append(i)
+                rows[i] = {"input": inputs[i], "status": "failed", "error": outcome.error}
+                if library is not None:
+                    library.settle(i, None)
+                bar.clear_line()
+                click.echo(f"brdfz: error: {outcome.error}", err=True)
+            elif verbose and not quiet:
+                bar.clear_line()
+                click.echo(f"[{k}/{len(todo)}] {inputs[i]} -> {rows[i]['entry']} "
+                           f"({rows[i]['worker_seconds']:.1f} s)", err=True)
             bar.update(1)
-    if output is not None:
-        arch = Archive([])
-        for e in entries:
-            arch.add(e)
-        if embed_model and mode == "latent":
-            arch.add(ModelEntry(runtime.name, runtime.decoder_bytes, embedded_metadata(runtime)))
-        data = arch.to_bytes()
-        write_archive(arch, output, force=force)
-        for r in rows:
-            r["output"] = output
-            r["archive_bytes"] = len(data)
+    if library is not None:
+        library.finish()
+        if library.written and output != "-":
+            size = os.path.getsize(output)
+            for r in rows:
+                if r.get("status") == "encoded":
+                    r["archive_bytes"] = size
     if remove_input:
-        for p in inputs:
-            if p != "-":
+        for i, p in enumerate(inputs):
+            if p != "-" and i not in failures:
                 os.unlink(p)
     if as_json:
         emit_json(rows)
     elif not quiet and output != "-":
         for r in rows:
+            if r["status"] == "failed":
+                continue
+            if r["status"] == "up to date":
+                if verbose:
+                    click.echo(f"{r['input']}: {r['entry']!r} in {r['output']} is up to date", err=True)
+                continue
             size = r.get("bytes", r.get("archive_bytes"))
             extra = f"  {r['seconds']}" if verbose else ""
             if verbose and "kept" in r:
                 extra += f"  kept {r['kept']} (check renders, dB: {r['check_psnr']})"
             click.echo(f"{r['input']} -> {r['output']} ({r['entry']}, {size} bytes){extra}", err=True)
+    if failures and len(inputs) > 1:
+        written = len(inputs) - len(failures) - len(skipped)
+        raise BrdfzError(f"{len(failures)} of {len(inputs)} inputs failed ({written} encoded"
+                         + (f", {len(skipped)} up to date" if skipped else "") + ")")
+    if failures:
+        sys.exit(1)  # the one input's error is already printed
+
+
+def _save(arch, path: str, force: bool, wait: float) -> None:
+    from ..archive.storage import save_archive
+
+    save_archive(arch, path, force=force, wait=wait)
 
 
 def _read(path: str) -> bytes:
@@ -164,10 +249,12 @@ def _read(path: str) -> bytes:
               help="binary: MERL table; npy: float32 (90, 90, 180, 3) f_r, NaN below the horizon; "
                    "exr: mosaic of theta_h x theta_d slices for viewing.")
 @click.option("--model", "model_path", default=None, help="Model folder for latent entries.")
+@jobs_option
 @force_option
 @quiet_option
+@verbose_option
 @json_option
-def decode(archive_path, output, entry_names, all_entries, fmt, model_path, force, quiet, as_json):
+def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs, force, quiet, verbose, as_json):
     """Decode .brdfz entries into dense 90x90x180 MERL tables ('-' = stdin)."""
     import time
 
@@ -208,6 +295,14 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, forc
             raise BrdfzError("already exists; use -f to overwrite", t)
     if "-" in targets and sys.stdout.isatty():
         raise BrdfzError("refusing to write binary data to a terminal (use -o FILE)")
+    if len(chosen) > 1 and archive_path != "-":
+        rows = _decode_many(archive_path, chosen, targets, fmt, model_path, jobs, force, quiet, verbose)
+        if as_json:
+            emit_json(rows)
+        elif not quiet:
+            for r in rows:
+                click.echo(f"{r['entry']} -> {r['output']} ({r['decode_seconds']:.2f} s)", err=True)
+        return
     runtime = NPRuntime(model_path) if model_path else None
     rows = []
     for e, t in zip(chosen, targets):
@@ -216,7 +311,7 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, forc
             table = decode_entry(e, arch, runtime, progress=bar.update)
         dt = time.perf_counter() - t0
         with atomic_output(t, force=force) as f:
-            f.write(_table_bytes(table, fmt))
+            f.write(table_bytes(table, fmt))
         rows.append({"entry": e.name, "output": t, "format": fmt, "decode_seconds": round(dt, 4)})
     if as_json:
         emit_json(rows)
@@ -230,7 +325,34 @@ def _safe_filename(name: str) -> str:
     return keep or "entry"
 
 
-def _table_bytes(table, fmt: str) -> bytes:
+def _decode_many(archive_path, chosen, targets, fmt, model_path, jobs, force, quiet, verbose) -> list:
+    """Entries decoded in worker processes, each written as it is done (all others still written
+    when one fails: the exit status is then 1)."""
+    from ..batch.decode_job import DecodeJob, decode_job
+    from ..batch.workers import resolve_jobs, run_tasks
+    from ..errors import BrdfzError
+
+    tasks = [DecodeJob(archive_path, e.name, t, fmt, model_path, force) for e, t in zip(chosen, targets)]
+    rows, failures = [None] * len(tasks), 0
+    with Progress(len(tasks), "decoding", quiet) as bar:
+        for k, out in enumerate(run_tasks(decode_job, tasks, resolve_jobs(jobs, len(tasks))), 1):
+            if out.ok:
+                rows[out.index] = out.value
+                if verbose and not quiet:
+                    bar.clear_line()
+                    click.echo(f"[{k}/{len(tasks)}] {out.value['entry']} -> {out.value['output']}", err=True)
+            else:
+                failures += 1
+                rows[out.index] = {"entry": tasks[out.index].entry, "status": "failed", "error": out.error}
+                bar.clear_line()
+                click.echo(f"brdfz: error: {archive_path}: entry {tasks[out.index].entry!r}: {out.error}", err=True)
+            bar.update(1)
+    if failures:
+        raise BrdfzError(f"{failures} of {len(tasks)} entries failed", archive_path)
+    return rows
+
+
+def table_bytes(table, fmt: str) -> bytes:
     import numpy as np
 
     if fmt == "binary":

@@ -15,6 +15,9 @@ json_option = click.option("--json", "as_json", is_flag=True, help="Machine-read
 wait_option = click.option("--wait", "wait", type=click.FloatRange(0), default=60.0, show_default=True,
                            metavar="SECONDS",
                            help="How long to wait for another writer's lock on the library, then fail.")
+jobs_option = click.option("-j", "--jobs", type=click.IntRange(0), default=None, metavar="N",
+                           help="Worker processes, one input each at a time (0 = one per core; default: one per "
+                                "core, at most one per input). Output is the same for every N.")
 
 
 def emit_json(obj) -> None:
@@ -29,6 +32,12 @@ class Progress:
         self._bar = click.progressbar(length=total, label=label, file=sys.stderr) if self.enabled else None
         if self._bar is not None:
             self._bar.__enter__()
+
+    def clear_line(self) -> None:
+        """Make room for a message line: the bar redraws itself on its next update."""
+        if self._bar is not None:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
 
     def update(self, n: int) -> None:
         if self._bar is not None:
