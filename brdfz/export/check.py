@@ -130,14 +130,15 @@ int main(int argc, char **argv)
 
 
 class CProgram:
-    """The generated C files compiled with a driver: ``eval(k, wi, wo)`` runs material ``k``."""
+    """C files ``{stem: source}`` compiled with a driver: ``eval(k, wi, wo)`` runs ``prefixes[k]_eval``
+    (by default one material per file, named by the file's stem)."""
 
-    def __init__(self, sources: dict[str, str], workdir: str, cc: str | None = None):
-        self.prefixes = list(sources)
+    def __init__(self, sources: dict[str, str], workdir: str, prefixes=None, cc: str | None = None):
+        self.prefixes = list(prefixes or sources)
         os.makedirs(workdir, exist_ok=True)
         files = []
-        for prefix, src in sources.items():
-            path = os.path.join(workdir, f"{prefix}.c")
+        for stem, src in sources.items():
+            path = os.path.join(workdir, f"{stem}.c")
             with open(path, "w") as f:
                 f.write(src)
             files.append(path)
