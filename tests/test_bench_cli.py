@@ -186,13 +186,18 @@ def test_list_methods(capsys):
 
 
 def test_bench_with_no_arguments_is_a_labelled_demo(tmp_path, capsys, monkeypatch):
-    from brdfz.cli.bench_cmd import DEMO_MATERIALS, DEMO_METHODS
+    from brdfz.bench.demo import DEMO_ANALYTIC, DEMO_MEASURED, DEMO_METHODS, OOD_SPLIT, SEEN_SPLIT
 
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     j = tmp_path / "r.json"
     code, out, err = run(["bench", "--methods", "npf", "--json", str(j)] + FAST, capsys)
     assert code == 0, err
-    assert "a demo on 3 embedded analytic materials" in err and "understate" in err and "README" in err
+    assert "a demo on 3 real measurements shipped with brdfz" in err and "saw in training" in err
+    assert "out-of-distribution check" in err and "README" in err
     report = json.loads(j.read_text())
-    assert [m["name"] for m in report["materials"]] == list(DEMO_MATERIALS)
+    assert [m["name"] for m in report["materials"]] == list(DEMO_MEASURED + DEMO_ANALYTIC)
+    assert [(m["source"], m["split"]) for m in report["materials"]] == \
+        [("rgl", SEEN_SPLIT)] * len(DEMO_MEASURED) + [("analytic", OOD_SPLIT)] * len(DEMO_ANALYTIC)
+    # one mean row per group, labelled, besides the overall mean
+    assert f"MEAN {SEEN_SPLIT} ({len(DEMO_MEASURED)})" in out and f"MEAN {OOD_SPLIT} ({len(DEMO_ANALYTIC)})" in out
     assert set(DEMO_METHODS[0].split(",")) == {"npf", "pca-k5", "brdfz-latent", "brdfz-mainnet"}
