@@ -69,8 +69,10 @@ brdfz_result bz_plan_body(brdfz_archive *arc, bz_entry *e, int32_t index, brdfz_
 /* Validates a name (rules of 5.2, unique among entries[0..index)), copies it into e. */
 brdfz_result bz_take_name(brdfz_archive *arc, bz_entry *e, int32_t index, const uint8_t *name, size_t len,
                           const char *where, brdfz_error *error);
-/* Pass 2 of an entry: its frames, weights, model hash; the metadata is the caller's. */
-brdfz_result bz_load_body(brdfz_archive *arc, bz_entry *e, int32_t index, brdfz_error *error);
+/* Pass 2 of an entry's body: decompress its frame into *out (NULL if it has none), then check and
+ * keep its contents (weights, model hash; takes *out). The metadata is the caller's. */
+brdfz_result bz_inflate_body(brdfz_archive *arc, bz_entry *e, int32_t index, uint8_t **out, brdfz_error *error);
+brdfz_result bz_use_body(brdfz_archive *arc, bz_entry *e, int32_t index, uint8_t *out, brdfz_error *error);
 /* Keys of the archive's byte sets (ctx is the archive): entry names, model entries' SHA-256. */
 const uint8_t *bz_name_key(void *ctx, int32_t index, size_t *len);
 const uint8_t *bz_digest_key(void *ctx, int32_t index, size_t *len);

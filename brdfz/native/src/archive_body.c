@@ -78,26 +78,34 @@ brdfz_result bz_plan_body(brdfz_archive *arc, bz_entry *e, int32_t index, brdfz_
     return BRDFZ_OK;
 }
 
-brdfz_result bz_load_body(brdfz_archive *arc, bz_entry *e, int32_t index, brdfz_error *error)
+brdfz_result bz_inflate_body(brdfz_archive *arc, bz_entry *e, int32_t index, uint8_t **out, brdfz_error *error)
 {
     brdfz_result r;
-    uint8_t *out;
+    *out = NULL;
     if (!e->has_body_frame)
         return BRDFZ_OK;
-    out = (uint8_t *)bz_malloc(&arc->alloc, (size_t)e->body_frame.content_size);
-    if (!out)
+    *out = (uint8_t *)bz_malloc(&arc->alloc, (size_t)e->body_frame.content_size);
+    if (!*out)
         return FAIL(BRDFZ_OUT_OF_MEMORY, index, -1, "%s: out of memory", e->where);
-    r = bz_frame_decompress(arc->dctx, &e->body_frame, out, error, index, e->where);
+    r = bz_frame_decompress(arc->dctx, &e->body_frame, *out, error, index, e->where);
     if (r != BRDFZ_OK) {
-        bz_free(&arc->alloc, out);
-        return r;
+        bz_free(&arc->alloc, *out);
+        *out = NULL;
     }
+    return r;
+}
+
+brdfz_result bz_use_body(brdfz_archive *arc, bz_entry *e, int32_t index, uint8_t *out, brdfz_error *error)
+{
+    brdfz_result r;
+    if (!e->has_body_frame)
+        return BRDFZ_OK;
     if (e->kind == BRDFZ_KIND_MAINNET) {
         r = bz_mainnet_load(&arc->alloc, &e->net, out, (size_t)e->body_frame.content_size, error, index, e->where);
         bz_free(&arc->alloc, out);
         return r;
     }
-    /* a model */
+    /* a model: the entry keeps the bytes */
     e->model = out;
     e->model_size = (size_t)e->body_frame.content_size;
     if (e->model_size == 0)

@@ -142,25 +142,25 @@ brdfz_result bz_decode_v1(brdfz_archive *arc, const uint8_t *data, size_t n, brd
         return FAIL(BRDFZ_LIMIT, -1, -1, "zstd frames declare %llu bytes in all, the limit is %llu",
                     (unsigned long long)arc->decoded_total, (unsigned long long)BZ_MAX_DECODED_TOTAL);
 
-    /* ---- pass 2: contents, the metadata frame first */
+    /* ---- pass 2: each entry's frames (the metadata frame first), then its metadata, then the
+     * body's contents (appendix A, step 9) */
     for (i = 0; i < count; i++) {
         bz_entry *e = &arc->entries[i];
-        if (e->meta_form != META_NONE) {
-            const uint8_t *text = e->meta;
-            size_t size = e->meta_size;
-            uint8_t *plain = NULL;
-            if (e->meta_form == META_ZSTD) {
-                size = (size_t)e->meta_frame.content_size;
-                plain = (uint8_t *)bz_malloc(&arc->alloc, size);
-                if (!plain)
-                    return FAIL(BRDFZ_OUT_OF_MEMORY, (int32_t)i, -1, "out of memory");
-                r = bz_frame_decompress(arc->dctx, &e->meta_frame, plain, error, (int32_t)i, e->where);
-                if (r != BRDFZ_OK) {
-                    bz_free(&arc->alloc, plain);
-                    return r;
-                }
-                text = plain;
-            }
+        const uint8_t *text = e->meta;
+        size_t size = e->meta_size;
+        uint8_t *plain = NULL, *contents = NULL;
+        r = BRDFZ_OK;
+        if (e->meta_form == META_ZSTD) {
+            size = (size_t)e->meta_frame.content_size;
+            plain = (uint8_t *)bz_malloc(&arc->alloc, size);
+            if (!plain)
+                return FAIL(BRDFZ_OUT_OF_MEMORY, (int32_t)i, -1, "out of memory");
+            r = bz_frame_decompress(arc->dctx, &e->meta_frame, plain, error, (int32_t)i, e->where);
+            text = plain;
+        }
+        if (r == BRDFZ_OK)
+            r = bz_inflate_body(arc, e, (int32_t)i, &contents, error);
+        if (r == BRDFZ_OK && e->meta_form != META_NONE) {
             r = bz_json_metadata(&arc->alloc, text, size, 0, NULL, NULL, why, sizeof why);
             if (r == BRDFZ_METADATA)
                 FAIL(r, (int32_t)i, -1, "%s: invalid metadata: %s", e->where, why);
@@ -168,11 +168,12 @@ brdfz_result bz_decode_v1(brdfz_archive *arc, const uint8_t *data, size_t n, brd
                 FAIL(r, (int32_t)i, -1, "out of memory");
             else
                 r = bz_set_metadata(arc, e, (const char *)text, size, error);
-            bz_free(&arc->alloc, plain);
-            if (r != BRDFZ_OK)
-                return r;
         }
-        r = bz_load_body(arc, e, (int32_t)i, error);
+        bz_free(&arc->alloc, plain);
+        if (r == BRDFZ_OK)
+            r = bz_use_body(arc, e, (int32_t)i, contents, error);
+        else
+            bz_free(&arc->alloc, contents);
         if (r != BRDFZ_OK)
             return r;
     }

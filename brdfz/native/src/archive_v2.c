@@ -320,8 +320,12 @@ brdfz_result bz_decode_v2(brdfz_archive *arc, const uint8_t *data, size_t n, brd
             const bz_span *s = &spans[e->json_slot];
             r = bz_set_metadata(arc, e, (const char *)block_text + s->start, s->end - s->start, error);
         }
-        if (r == BRDFZ_OK)
-            r = bz_load_body(arc, e, (int32_t)i, error);
+        if (r == BRDFZ_OK) {
+            uint8_t *contents;
+            r = bz_inflate_body(arc, e, (int32_t)i, &contents, error);
+            if (r == BRDFZ_OK)
+                r = bz_use_body(arc, e, (int32_t)i, contents, error);
+        }
     }
     bz_free(&arc->alloc, block_text);
     bz_free(&arc->alloc, spans);

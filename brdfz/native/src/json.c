@@ -93,6 +93,8 @@ static int grow(parser *p, void **ptr, size_t *cap, size_t need, size_t item)
 
 static int put(parser *p, const uint8_t *bytes, size_t n)
 {
+    if (n == 0)
+        return 1; /* p->buf may still be NULL, and memcpy(NULL, ., 0) is undefined */
     if (!grow(p, (void **)&p->buf, &p->buf_cap, p->buf_len + n, 1))
         return 0;
     memcpy(p->buf + p->buf_len, bytes, n);

@@ -113,33 +113,39 @@ static void scratch_close(const brdfz_mainnet *net, float *stack, scratch *s)
         bz_free(net->alloc, s->a);
 }
 
-/* The features of spec section 10 from unit directions, by the trig-free form: no acos, no
- * atan2(0, 0), and the rotations by phi_h and theta_h done with their cosines and sines taken
- * straight from h. Returns 0 below the horizon. */
+/* The features of spec section 10 from unit directions by the trig-free form: theta_h from
+ * atan2(sin, cos) of h, the rotations by phi_h and theta_h done with cosines and sines taken
+ * straight from h, and the rotated vector's x and y giving sin(2 phi_d) and cos(2 phi_d) without
+ * atan2. One change of rounding, not of the mathematics: the vector rotated into h's frame is
+ * D = wi - wo rather than wi. For unit vectors wi = (wi + wo)/2 + (wi - wo)/2 with the first part
+ * along h, so D/2 is exactly wi's part across h: the same d.x and d.y, but without the
+ * cancellation of h.z t.x - r t.z when wi is close to h (small theta_d), which costs float32 up
+ * to 1e-5 in sin/cos(2 phi_d) and 3e-4 relative in f_r; D itself is exact there (Sterbenz).
+ * Likewise theta_d = atan2(|D|, |wi + wo|) and theta_h = atan2(|H.xy|, H.z) with H = wi + wo need
+ * no normalisation. Returns 0 below the horizon. */
 static int direction_features(const float *wi, const float *wo, float x[4])
 {
-    float hx, hy, hz, len, r, c, s, tx, ty, tz, dx, dy, dz, q, theta_h, theta_d;
+    float Hx, Hy, Hz, Dx, Dy, Dz, rH, lH, c, s, hz, r, tx, ty, dx, dy, q, theta_h, theta_d;
     if (!(wi[2] > 0.0f) || !(wo[2] > 0.0f)) {
         x[0] = x[1] = x[2] = 0.0f, x[3] = 1.0f;
         return 0;
     }
-    hx = wi[0] + wo[0], hy = wi[1] + wo[1], hz = wi[2] + wo[2];
-    len = sqrtf(hx * hx + hy * hy + hz * hz);
-    hx /= len, hy /= len, hz /= len;
-    r = sqrtf(hx * hx + hy * hy);
-    theta_h = atan2f(r, hz);
-    if (r > 0.0f)
-        c = hx / r, s = hy / r;
+    Hx = wi[0] + wo[0], Hy = wi[1] + wo[1], Hz = wi[2] + wo[2];
+    Dx = wi[0] - wo[0], Dy = wi[1] - wo[1], Dz = wi[2] - wo[2];
+    rH = sqrtf(Hx * Hx + Hy * Hy);
+    lH = sqrtf(rH * rH + Hz * Hz);
+    theta_h = atan2f(rH, Hz);                                   /* in [0, pi/2): Hz > 0 */
+    theta_d = atan2f(sqrtf(Dx * Dx + Dy * Dy + Dz * Dz), lH);
+    if (rH > 0.0f)
+        c = Hx / rH, s = Hy / rH;                               /* cos phi_h, sin phi_h */
     else
         c = 1.0f, s = 0.0f;
-    tx = c * wi[0] + s * wi[1];
-    ty = -s * wi[0] + c * wi[1];
-    tz = wi[2];
-    dx = hz * tx - r * tz;
+    hz = Hz / lH, r = rH / lH;                                  /* cos theta_h, sin theta_h */
+    tx = c * Dx + s * Dy;                                       /* rotate_z(D, -phi_h) */
+    ty = -s * Dx + c * Dy;
+    dx = hz * tx - r * Dz;                                      /* rotate_y(t, -theta_h) */
     dy = ty;
-    dz = r * tx + hz * tz;
     q = dx * dx + dy * dy;
-    theta_d = atan2f(sqrtf(q), dz);
     x[0] = sqrtf(theta_h / HALF_PI_F);
     x[1] = theta_d / HALF_PI_F;
     x[2] = q > 0.0f ? 2.0f * dx * dy / q : 0.0f;
