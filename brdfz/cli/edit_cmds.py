@@ -94,7 +94,7 @@ def mix_cmd(inputs, output, t, weights, path, entry_name, force, quiet, as_json)
     they store fine-tuned network weights, not latents, and blending the weights of two networks
     does not blend the materials. Warns when the result reflects more energy than it receives.
     """
-    from ..archive import write_archive
+    from ..archive.storage import save_archive
     from ..errors import BrdfzError
     from ..edit.geodesic import ITERATIONS
     from ..edit.mix import mix_entries, mix_weights
@@ -121,7 +121,7 @@ def mix_cmd(inputs, output, t, weights, path, entry_name, force, quiet, as_json)
             err = BrdfzError(err.message, ", ".join(p for _, _, p in picked))
         raise err from None
     out = _output_archive(entry, [a for a, _, _ in picked])
-    write_archive(out, output, force=force)
+    save_archive(out, output, force=force)  # locked when it replaces a library
     _report(output, entry, out, quiet, as_json, {"weights": [float(x) for x in w]})
 
 
@@ -143,7 +143,7 @@ def edit_cmd(input, output, traits, list_traits, entry_name, force, quiet, as_js
     moves by AMOUNT along the unit direction. Warns when the result reflects more energy than
     it receives (directional albedo > 1).
     """
-    from ..archive import write_archive
+    from ..archive.storage import save_archive
     from ..edit.mix import edit_entry, parse_trait
     from ..edit.space import space_for_entry, space_of_runtime
     from ..errors import BrdfzError
@@ -188,7 +188,7 @@ def edit_cmd(input, output, traits, list_traits, entry_name, force, quiet, as_js
     except BrdfzError as err:
         raise BrdfzError(err.message, err.path or path) from None
     out = _output_archive(new, [arc])
-    write_archive(out, output, force=force)
+    save_archive(out, output, force=force)  # locked when it replaces a library
     _report(output, new, out, quiet, as_json, {"edits": [[k, v] for k, v in edits]})
 
 
@@ -256,12 +256,15 @@ def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_reso
     """Write a static explorer of LIBRARY (open index.html from disk; no server).
 
     The latent entries of one model are drawn as a 2-D map (first two principal components of
-    the latents), each a rendered sphere framed by the colour of its energy (max directional
-    albedo); a click shows the nearest entries and a slider blends with one of them.
+    the latents), mainnet entries in a strip below it, each a rendered sphere framed by the colour
+    of its energy (max directional albedo). A click opens the entry live: a WebGL2 sphere its
+    mainNet renders (environment or point light, drag to rotate), the incidence-plane polar plot
+    and the (theta_h, theta_d) slice, alone or against another entry; its nearest entries and a
+    slider that blends with one of them.
     """
     from ..archive import read_archive
     from ..bench.envmap import load_envmap
-    from ..edit.explore import ExploreSettings, check_output_dir, explore, library_latents, n_work_items
+    from ..edit.explore import ExploreSettings, check_output_dir, explore, library_entries, n_work_items
 
     check_output_dir(output, force)
     t0 = time.perf_counter()
@@ -270,8 +273,9 @@ def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_reso
     settings = ExploreSettings(neighbours=neighbours, pair_neighbours=pairs if steps else 0,
                                steps=steps if pairs else 0, resolution=resolution, lights=lights,
                                step_resolution=step_resolution)
-    entries, _ = library_latents(arc)
-    with Progress(n_work_items(len(entries), settings), "rendering", quiet) as bar:
+    entries, _ = library_entries(arc)
+    n_latents = sum(e.kind == "latent" for e in entries)
+    with Progress(n_work_items(len(entries), settings, n_latents), "rendering", quiet) as bar:
         data, size, skipped = explore(arc, output, settings, force=force, envmap=env, progress=bar.update,
                                       library=library)
     dt = time.perf_counter() - t0
