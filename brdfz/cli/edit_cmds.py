@@ -256,15 +256,12 @@ def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_reso
     """Write a static explorer of LIBRARY (open index.html from disk; no server).
 
     The latent entries of one model are drawn as a 2-D map (first two principal components of
-    the latents), mainnet entries in a strip below it, each a rendered sphere framed by the colour
-    of its energy (max directional albedo). A click opens the entry live: a WebGL2 sphere its
-    mainNet renders (environment or point light, drag to rotate), the incidence-plane polar plot
-    and the (theta_h, theta_d) slice, alone or against another entry; its nearest entries and a
-    slider that blends with one of them.
+    the latents), each a rendered sphere framed by the colour of its energy (max directional
+    albedo); a click shows the nearest entries and a slider blends with one of them.
     """
     from ..archive import read_archive
     from ..bench.envmap import load_envmap
-    from ..edit.explore import ExploreSettings, check_output_dir, explore, library_entries, n_work_items
+    from ..edit.explore import ExploreSettings, check_output_dir, explore, library_latents, n_work_items
 
     check_output_dir(output, force)
     t0 = time.perf_counter()
@@ -273,9 +270,8 @@ def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_reso
     settings = ExploreSettings(neighbours=neighbours, pair_neighbours=pairs if steps else 0,
                                steps=steps if pairs else 0, resolution=resolution, lights=lights,
                                step_resolution=step_resolution)
-    entries, _ = library_entries(arc)
-    n_latents = sum(e.kind == "latent" for e in entries)
-    with Progress(n_work_items(len(entries), settings, n_latents), "rendering", quiet) as bar:
+    entries, _ = library_latents(arc)
+    with Progress(n_work_items(len(entries), settings), "rendering", quiet) as bar:
         data, size, skipped = explore(arc, output, settings, force=force, envmap=env, progress=bar.update,
                                       library=library)
     dt = time.perf_counter() - t0
