@@ -674,8 +674,9 @@ def test_storage_targets():
 
 
 def _shader(wi, wo, layers):
-    """A line-by-line transcription of the shader pseudo-code of spec/FORMAT.md section 10."""
-    from math import acos, atan2, cos, exp, pi, sin, sqrt
+    """A line-by-line transcription of spec/FORMAT.md section 10: the directions -> features
+    procedure, the layers and the output mapping."""
+    from math import atan2, exp, pi, sqrt
 
     def expm1_(v):
         return v + 0.5 * v * v if abs(v) < 1e-3 else exp(v) - 1.0
@@ -685,15 +686,18 @@ def _shader(wi, wo, layers):
     h = [wi[k] + wo[k] for k in range(3)]
     n = sqrt(sum(v * v for v in h))
     h = [v / n for v in h]
-    theta_h = acos(max(-1.0, min(1.0, h[2])))
-    phi_h = atan2(h[1], h[0])
-    c, s = cos(-phi_h), sin(-phi_h)
-    t = [c * wi[0] - s * wi[1], s * wi[0] + c * wi[1], wi[2]]
-    c, s = cos(-theta_h), sin(-theta_h)
-    d = [c * t[0] + s * t[2], t[1], -s * t[0] + c * t[2]]
-    theta_d = acos(max(-1.0, min(1.0, d[2])))
-    phi_d = atan2(d[1], d[0])
-    a = [sqrt(max(theta_h, 0.0) / (pi / 2)), theta_d / (pi / 2), sin(2 * phi_d), cos(2 * phi_d)]
+    r = sqrt(h[0] * h[0] + h[1] * h[1])
+    theta_h = atan2(r, h[2]) if r > 0 else 0.0
+    c, s = (h[0] / r, h[1] / r) if r > 0 else (1.0, 0.0)
+    p = [(wi[k] - wo[k]) / 2 for k in range(3)]
+    dx = h[2] * (c * p[0] + s * p[1]) - r * p[2]
+    dy = -s * p[0] + c * p[1]
+    dz = sum(wi[k] * h[k] for k in range(3))
+    q = dx * dx + dy * dy
+    theta_d = atan2(sqrt(q), dz) if q > 0 else 0.0
+    sin2phi = 2 * dx * dy / q if q > 0 else 0.0
+    cos2phi = (dx * dx - dy * dy) / q if q > 0 else 1.0
+    a = [sqrt(theta_h / (pi / 2)), theta_d / (pi / 2), sin2phi, cos2phi]
     for W, B in layers:
         n_out = W.shape[1]
         flat = W.ravel()
