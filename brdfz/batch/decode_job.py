@@ -21,9 +21,9 @@ class DecodeJob:
 
 def decode_job(job: DecodeJob) -> dict:
     from ..archive import read_archive
-    from ..cli.codec_cmds import table_bytes
     from ..codec import decode_entry
     from ..fileio import atomic_output
+    from ..formats.table_output import table_bytes
     from ..runtime.model import NPRuntime
 
     if job.archive not in _ARCHIVES:

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import io
 import os
 import sys
 
 import click
 
 from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_MAINNET_DTYPE, DEFAULT_METADATA
+from ..formats.table_output import table_bytes
 from .common import (Progress, emit_json, force_option, jobs_option, json_option, quiet_option, verbose_option,
                      wait_option)
 
@@ -350,22 +350,3 @@ def _decode_many(archive_path, chosen, targets, fmt, model_path, jobs, force, qu
     if failures:
         raise BrdfzError(f"{failures} of {len(tasks)} entries failed", archive_path)
     return rows
-
-
-def table_bytes(table, fmt: str) -> bytes:
-    import numpy as np
-
-    if fmt == "binary":
-        from ..formats.merl import merl_bytes
-
-        return merl_bytes(table)
-    if fmt == "npy":
-        buf = io.BytesIO()
-        np.save(buf, table.rgb.astype(np.float32))
-        return buf.getvalue()
-    from ..bench.exr import exr_bytes
-
-    # 180 phi_d slices of (theta_h rows x theta_d columns), tiled 15 across and 12 down.
-    rgb = np.nan_to_num(table.rgb, nan=0.0).astype(np.float32)
-    tiles = rgb.transpose(2, 0, 1, 3).reshape(12, 15, 90, 90, 3)
-    return exr_bytes(np.ascontiguousarray(tiles.transpose(0, 2, 1, 3, 4).reshape(12 * 90, 15 * 90, 3)))
