@@ -63,7 +63,7 @@ def decode_compact(raw: bytes) -> dict:
     if not raw or len(raw) % COMPACT_ITEM_SIZE or len(raw) > MAX_COMPACT_METADATA_BYTES:
         raise SchemaViolation(f"compact metadata is {len(raw)} bytes (a multiple of {COMPACT_ITEM_SIZE}, "
                               f"1 to 255 items)")
-    errors, last = {}, 0
+    errors, last = {}, -1  # key 0 is a valid (unassigned, skipped) first key
     for i in range(0, len(raw), COMPACT_ITEM_SIZE):
         code, value = _ITEM.unpack_from(raw, i)
         if code <= last:

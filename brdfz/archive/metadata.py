@@ -287,6 +287,16 @@ def _finite_float(s: str) -> float:
     return v
 
 
+def _finite_int(s: str) -> int:
+    """Integers are kept exact, but must be within binary64's finite range like every number (9.1)."""
+    v = int(s)
+    try:
+        float(v)
+    except OverflowError:
+        raise SchemaViolation(f"number {s[:20]}... overflows binary64") from None
+    return v
+
+
 def _strict_json(raw: bytes, max_depth: int):
     try:
         text = bytes(raw).decode("utf-8")
@@ -297,7 +307,7 @@ def _strict_json(raw: bytes, max_depth: int):
     try:
         return json.loads(
             text, object_pairs_hook=_no_duplicates, parse_constant=_reject_constant,
-            parse_float=_finite_float,
+            parse_float=_finite_float, parse_int=_finite_int,
         )
     except SchemaViolation:
         raise

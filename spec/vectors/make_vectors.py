@@ -367,6 +367,8 @@ def malformed():
         "the same key twice")
     add("metadata-nan", meta(b'{"errors":{"psnr_db":NaN}}'), "metadata", "NaN is not JSON", "a NaN literal")
     add("metadata-overflow", meta(b'{"errors":{"psnr_db":1e999}}'), "metadata", "overflows", "a number beyond binary64")
+    add("metadata-integer-overflow", meta(b'{"errors":{"psnr_db":1' + b"0" * 400 + b'}}'), "metadata", "overflows",
+        "an integer beyond binary64 (1 followed by 400 zeros)")
     add("metadata-schema-type", meta(b'{"errors":{"psnr_db":"41"}}'), "metadata", "errors.psnr_db: expected number",
         "a string where the schema wants a number")
     add("metadata-schema-unknown", meta(b'{"colour":"gold"}'), "metadata", "unknown member 'colour'",

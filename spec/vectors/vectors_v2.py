@@ -252,6 +252,8 @@ def malformed_v2(add, M):
         "latent model index 0 is not in the model table (0 models)", "2.0: a latent in a file with no model table")
     add("v2-latent-index-varint-long", one(record2(1, "g", b"\x80\x80\x80\x80\x00" + body[1:], comp)), "invalid_field",
         "Model_Index: varint longer than 4 bytes", "2.0: a 5-byte Model_Index")
+    add("v2-latent-index-varint-cut", one(record2(1, "g", b"\x80\x80\x80", comp)), "truncated",
+        "the file ends inside Model_Index", "2.0: a 3-byte latent body that ends inside its Model_Index varint")
     add("v2-latent-dtype-0", one(record2(1, "g", latent_body2(M.Z_GOLD)[:2] + b"\x00" + body[3:], comp)), "invalid_field",
         "unknown latent dtype code 0", "2.0: Z_Dtype = 0")
     add("v2-latent-dtype-3", one(record2(1, "g", latent_body2(M.Z_GOLD)[:2] + b"\x03" + body[3:], comp)), "invalid_field",
