@@ -113,39 +113,34 @@ static void scratch_close(const brdfz_mainnet *net, float *stack, scratch *s)
         bz_free(net->alloc, s->a);
 }
 
-/* The features of spec section 10 from unit directions by the trig-free form: theta_h from
- * atan2(sin, cos) of h, the rotations by phi_h and theta_h done with cosines and sines taken
- * straight from h, and the rotated vector's x and y giving sin(2 phi_d) and cos(2 phi_d) without
- * atan2. One change of rounding, not of the mathematics: the vector rotated into h's frame is
- * D = wi - wo rather than wi. For unit vectors wi = (wi + wo)/2 + (wi - wo)/2 with the first part
- * along h, so D/2 is exactly wi's part across h: the same d.x and d.y, but without the
- * cancellation of h.z t.x - r t.z when wi is close to h (small theta_d), which costs float32 up
- * to 1e-5 in sin/cos(2 phi_d) and 3e-4 relative in f_r; D itself is exact there (Sterbenz).
- * Likewise theta_d = atan2(|D|, |wi + wo|) and theta_h = atan2(|H.xy|, H.z) with H = wi + wo need
- * no normalisation. Returns 0 below the horizon. */
+/* The features of spec section 10 from unit directions, by its trig-free procedure: theta_h and
+ * theta_d from atan2(sin, cos), the rotation into h's frame done with cosines and sines taken
+ * straight from h, and sin(2 phi_d), cos(2 phi_d) from the rotated vector's x and y. The vector
+ * rotated is p = (wi - wo) / 2, wi's part across h: wi itself would cancel where wi is close to
+ * h (small theta_d), costing float32 up to 1e-5 in sin/cos(2 phi_d) and 3e-4 relative in f_r,
+ * while wi - wo is exact there (Sterbenz). Returns 0 below the horizon. */
 static int direction_features(const float *wi, const float *wo, float x[4])
 {
-    float Hx, Hy, Hz, Dx, Dy, Dz, rH, lH, c, s, hz, r, tx, ty, dx, dy, q, theta_h, theta_d;
+    float hx, hy, hz, len, r, c, s, px, py, pz, dx, dy, dz, q, theta_h, theta_d;
     if (!(wi[2] > 0.0f) || !(wo[2] > 0.0f)) {
         x[0] = x[1] = x[2] = 0.0f, x[3] = 1.0f;
         return 0;
     }
-    Hx = wi[0] + wo[0], Hy = wi[1] + wo[1], Hz = wi[2] + wo[2];
-    Dx = wi[0] - wo[0], Dy = wi[1] - wo[1], Dz = wi[2] - wo[2];
-    rH = sqrtf(Hx * Hx + Hy * Hy);
-    lH = sqrtf(rH * rH + Hz * Hz);
-    theta_h = atan2f(rH, Hz);                                   /* in [0, pi/2): Hz > 0 */
-    theta_d = atan2f(sqrtf(Dx * Dx + Dy * Dy + Dz * Dz), lH);
-    if (rH > 0.0f)
-        c = Hx / rH, s = Hy / rH;                               /* cos phi_h, sin phi_h */
+    hx = wi[0] + wo[0], hy = wi[1] + wo[1], hz = wi[2] + wo[2];
+    len = sqrtf(hx * hx + hy * hy + hz * hz);
+    hx /= len, hy /= len, hz /= len;
+    r = sqrtf(hx * hx + hy * hy);                               /* sin theta_h */
+    theta_h = r > 0.0f ? atan2f(r, hz) : 0.0f;
+    if (r > 0.0f)
+        c = hx / r, s = hy / r;                                 /* cos phi_h, sin phi_h */
     else
         c = 1.0f, s = 0.0f;
-    hz = Hz / lH, r = rH / lH;                                  /* cos theta_h, sin theta_h */
-    tx = c * Dx + s * Dy;                                       /* rotate_z(D, -phi_h) */
-    ty = -s * Dx + c * Dy;
-    dx = hz * tx - r * Dz;                                      /* rotate_y(t, -theta_h) */
-    dy = ty;
-    q = dx * dx + dy * dy;
+    px = 0.5f * (wi[0] - wo[0]), py = 0.5f * (wi[1] - wo[1]), pz = 0.5f * (wi[2] - wo[2]);
+    dx = hz * (c * px + s * py) - r * pz;                       /* rotate_y(rotate_z(p, -phi_h), -theta_h) */
+    dy = -s * px + c * py;
+    dz = wi[0] * hx + wi[1] * hy + wi[2] * hz;                  /* cos theta_d */
+    q = dx * dx + dy * dy;                                      /* sin^2 theta_d */
+    theta_d = q > 0.0f ? atan2f(sqrtf(q), dz) : 0.0f;
     x[0] = sqrtf(theta_h / HALF_PI_F);
     x[1] = theta_d / HALF_PI_F;
     x[2] = q > 0.0f ? 2.0f * dx * dy / q : 0.0f;
