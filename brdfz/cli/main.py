@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "brdfz.cli.edit_cmds",
     "brdfz.cli.convert_cmd",
     "brdfz.cli.export_cmd",
+    "brdfz.cli.native_cmd",
 )
 
 
