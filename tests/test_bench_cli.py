@@ -193,7 +193,7 @@ def test_bench_with_no_arguments_is_a_labelled_demo(tmp_path, capsys, monkeypatc
     code, out, err = run(["bench", "--methods", "npf", "--json", str(j)] + FAST, capsys)
     assert code == 0, err
     assert "a demo on 3 real measurements shipped with brdfz" in err and "saw in training" in err
-    assert "out-of-distribution check" in err and "README" in err
+    assert "Out-of-distribution check" in err and "README" in err
     report = json.loads(j.read_text())
     assert [m["name"] for m in report["materials"]] == list(DEMO_MEASURED + DEMO_ANALYTIC)
     assert [(m["source"], m["split"]) for m in report["materials"]] == \

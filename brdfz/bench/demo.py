@@ -18,17 +18,19 @@ DEMO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 # A plastic (vinyl film), a paint and a metallic-flake paint; their brdfz-latent PSNR on the
 # default environment sits near the mean of the 19 RGL files (benchmarks/results/2026-12-15-rgl.json).
 DEMO_MEASURED = ("aurora_white_rgb", "colodur_azure_4e_rgb", "irid_flake_paint2_rgb")
-DEMO_ANALYTIC = ("lambert-terracotta", "ggx-gold")  # a diffuse and a metal lobe
+# One metal lobe: a 5-material run (a Lambert too) took 246 s of CPU against the 4-material run's
+# estimated 197 s, the first keeping 2 idle cores busy past the 2 minutes a first run should take.
+DEMO_ANALYTIC = ("ggx-gold",)
 DEMO_METHODS = ("npf,pca-k5,brdfz-latent,brdfz-mainnet",)
 SEEN_SPLIT = "seen-in-training"
 OOD_SPLIT = "out-of-distribution"
 
 DEMO_NOTE = (
-    "brdfz bench with no FILES: a demo on {n_measured} real measurements shipped with brdfz ({measured};\n"
-    "RGL database, CC0), materials the released model saw in training, and {n_analytic} analytic lobes\n"
-    "({analytic}) as an out-of-distribution check that no model saw. Rendered as spheres under\n"
-    "the embedded environment; PSNR in dB (higher is better), bytes per BRDF; one MEAN row per group.\n"
-    "For all 19 RGL files run\n"
+    "brdfz bench with no FILES: a demo on {n_measured} real measurements shipped with brdfz (RGL\n"
+    "database, CC0), materials the released model saw in training: {measured}.\n"
+    "Out-of-distribution check, a material no model saw: the analytic {analytic}.\n"
+    "Rendered as spheres under the embedded environment; PSNR in dB (higher is better), bytes per\n"
+    "BRDF; one MEAN row per group. For all 19 RGL files run\n"
     "  brdfz bench ../shared/data/rgl --envmap default --envmap grace.exr\n"
     "or see README 'Results' (40 NBRDF MERL tables, 19 RGL measurements).")
 
@@ -51,5 +53,4 @@ def demo_materials() -> list[Material]:
 def demo_note(materials) -> str:
     measured = [m.name for m in materials if m.split == SEEN_SPLIT]
     analytic = [m.name for m in materials if m.split == OOD_SPLIT]
-    return DEMO_NOTE.format(n_measured=len(measured), measured=", ".join(measured),
-                            n_analytic=len(analytic), analytic=", ".join(analytic))
+    return DEMO_NOTE.format(n_measured=len(measured), measured=", ".join(measured), analytic=", ".join(analytic))

@@ -70,7 +70,7 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     """Compare representations of measured BRDFs by size and by their look under light.
 
     FILES or DIRS: MERL .binary and RGL .bsdf (folders: their .binary/.bsdf files). With none, a
-    demo: three RGL measurements shipped with brdfz and two analytic materials. Each method encodes and decodes every table; the decoded tables and
+    demo: three RGL measurements shipped with brdfz and an analytic material. Each method encodes and decodes every table; the decoded tables and
     the reference are rendered as spheres under each environment with the same fixed lights and
     compared by PSNR (linear HDR, peak = reference maximum) and by a table-space RMSE.
     Protocol: benchmarks/PROTOCOL.md.
