@@ -248,30 +248,43 @@ def near_cmd(query, library, k, no_psnr, as_json):
               help="Median-cut lights of the environment (a power of two).")
 @click.option("--envmap", default="default", show_default=True,
               help="Equirectangular EXR environment, or 'default' (the embedded map).")
+@click.option("--live-resolution", type=click.IntRange(16, 1024), default=256, show_default=True,
+              help="Pixels per side of the page's live sphere (an even number).")
+@click.option("--live-lights", type=int, default=32, show_default=True,
+              help="Median-cut lights of the environment in the live view (a power of two, 4 to 256).")
 @force_option
 @quiet_option
 @json_option
-def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_resolution, lights, envmap, force,
-                quiet, as_json):
+def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_resolution, lights, envmap,
+                live_resolution, live_lights, force, quiet, as_json):
     """Write a static explorer of LIBRARY (open index.html from disk; no server).
 
     The latent entries of one model are drawn as a 2-D map (first two principal components of
-    the latents), each a rendered sphere framed by the colour of its energy (max directional
-    albedo); a click shows the nearest entries and a slider blends with one of them.
+    the latents), mainnet entries in a strip below it, each a rendered sphere framed by the colour
+    of its energy (max directional albedo). A click opens the entry live: a WebGL2 sphere its
+    mainNet renders (environment or point light, drag to rotate), the incidence-plane polar plot
+    and the (theta_h, theta_d) slice, alone or against another entry; its nearest entries and a
+    slider that blends with one of them.
     """
     from ..archive import read_archive
     from ..bench.envmap import load_envmap
-    from ..edit.explore import ExploreSettings, check_output_dir, explore, library_latents, n_work_items
+    from ..edit.explore import ExploreSettings, check_output_dir, explore, library_entries, n_work_items
 
     check_output_dir(output, force)
     t0 = time.perf_counter()
     arc = read_archive(library)
     env = load_envmap(envmap)
+    if live_resolution % 2:
+        raise click.BadParameter(f"{live_resolution} is odd", param_hint="--live-resolution")
+    if not (4 <= live_lights <= 256 and live_lights & (live_lights - 1) == 0):
+        raise click.BadParameter(f"{live_lights} is not a power of two from 4 to 256", param_hint="--live-lights")
     settings = ExploreSettings(neighbours=neighbours, pair_neighbours=pairs if steps else 0,
                                steps=steps if pairs else 0, resolution=resolution, lights=lights,
-                               step_resolution=step_resolution)
-    entries, _ = library_latents(arc)
-    with Progress(n_work_items(len(entries), settings), "rendering", quiet) as bar:
+                               step_resolution=step_resolution, live_resolution=live_resolution,
+                               live_lights=live_lights)
+    entries, _ = library_entries(arc)
+    n_latents = sum(e.kind == "latent" for e in entries)
+    with Progress(n_work_items(len(entries), settings, n_latents), "rendering", quiet) as bar:
         data, size, skipped = explore(arc, output, settings, force=force, envmap=env, progress=bar.update,
                                       library=library)
     dt = time.perf_counter() - t0

@@ -1,15 +1,19 @@
-"""``brdfz explore``: a static site (open index.html from disk) that maps a library's latent space.
+"""``brdfz explore``: a static site (open index.html from disk) to look at a library's materials.
 
-The page shows the latent entries of one model as a 2-D map (the first two principal components
-of their latents; the paper's Fig. 20), each entry as a small rendered sphere framed in the colour
-of its energy (maximum directional albedo, ``albedo``). Clicking an entry shows it, its nearest
-entries by latent distance (with the rendering PSNR between the spheres) and a slider that blends
-it with a chosen neighbour through precomputed steps of the latent interpolation.
+The page maps the latent entries of one model in 2-D (the first two principal components of their
+latents; the paper's Fig. 20), each as a small rendered sphere framed in the colour of its energy
+(maximum directional albedo, ``albedo``); mainNet entries (no latent) sit in a strip below the map.
+Clicking an entry opens it live (``brdfz.edit.viewer``): a WebGL2 sphere that its mainNet lights
+from the environment or a point light, the incidence-plane polar plot and the (theta_h, theta_d)
+slice, alone or against a second entry, its nearest entries (latent distance, or rendering PSNR
+for mainNet entries) and a slider that blends it with a neighbour through precomputed steps of the
+latent interpolation.
 
-Everything is computed here, once: no server and no decoding in the browser. The cost is point
-evaluations of the decoder: one thumbnail sphere per entry (48 x 48 under 8 lights: about 9,700
-points) and per blend step (32 x 32: about 4,300), and the albedo quadrature (2,304 points) per
-entry; never a full table. The data sit in index.html (one JSON block), the images in thumbs/ and steps/.
+Computed here, once: the thumbnails (point evaluations of each decoder: 48 x 48 under 8 lights,
+about 9,700 points), the blend steps (32 x 32: about 4,300), the albedo quadrature (2,304 points)
+and each entry's mainNet for the page (2,259 weights; for a latent, one hyperNet call). The page
+evaluates those networks itself, so nothing else is precomputed. The data sit in index.html (one
+JSON block, with the page's script and shaders), the images in thumbs/ and steps/.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from .albedo import directional_albedo
 from .mix import blend
 from .neighbours import nearest
 from .render import THUMB_LIGHTS, THUMB_RESOLUTION, PointSphere, rendering_psnr, thumbnail_png
+from .viewer import LIVE_GRID, LIVE_LIGHTS, LIVE_RESOLUTION, entry_net, live_lights, packed_b64, point_lights
 
 MARKER = ".brdfz-explorer"
 STEP_RESOLUTION = 32
@@ -42,6 +47,8 @@ class ExploreSettings:
     resolution: int = THUMB_RESOLUTION
     lights: int = THUMB_LIGHTS
     step_resolution: int = STEP_RESOLUTION  # blend steps: smaller spheres (4,300 points each)
+    live_lights: int = LIVE_LIGHTS  # median-cut lights of the live view (a power of two)
+    live_resolution: int = LIVE_RESOLUTION
 
 
 def pca_2d(Z: np.ndarray):
@@ -66,23 +73,33 @@ def pca_2d(Z: np.ndarray):
     return xy, np.pad(ratio, (0, 2 - ratio.size))
 
 
-def library_latents(archive):
-    """The latent entries of the model most of the library's latents use; others with a reason."""
-    from ..archive import LatentEntry, ModelEntry
+def library_entries(archive):
+    """(entries shown, skipped [(name, why)]): the latent entries of the model most of the
+    library's latents use, and every mainNet entry, in archive order."""
+    from ..archive import LatentEntry, MainnetEntry, ModelEntry
     from .space import model_key, model_label
 
     lat = [e for e in archive.entries if isinstance(e, LatentEntry)]
-    if not lat:
-        raise BrdfzError("the library holds no latent entry (explore maps a model's latent space)")
-    counts: dict = {}
-    for e in lat:
-        counts[model_key(e)] = counts.get(model_key(e), 0) + 1
-    best = max(counts, key=lambda h: (counts[h], h))
-    keep = [e for e in lat if model_key(e) == best]
-    skipped = [(e.name, f"{e.kind} entry (no latent)") for e in archive.entries
-               if not isinstance(e, (LatentEntry, ModelEntry))]
+    if not lat and not any(isinstance(e, MainnetEntry) for e in archive.entries):
+        raise BrdfzError("the library holds no latent or mainnet entry: nothing to explore")
+    best = None
+    if lat:
+        counts: dict = {}
+        for e in lat:
+            counts[model_key(e)] = counts.get(model_key(e), 0) + 1
+        best = max(counts, key=lambda h: (counts[h], h))
+    keep = [e for e in archive.entries
+            if isinstance(e, MainnetEntry) or (isinstance(e, LatentEntry) and model_key(e) == best)]
+    skipped = [(e.name, f"{e.kind} entry (not a BRDF)") for e in archive.entries
+               if not isinstance(e, (LatentEntry, MainnetEntry, ModelEntry))]
     skipped += [(e.name, f"latent of another model ({model_label(e)})") for e in lat if model_key(e) != best]
     return keep, skipped
+
+
+def library_latents(archive):
+    """The latent entries shown on the map, and the entries skipped (compatibility name)."""
+    keep, skipped = library_entries(archive)
+    return [e for e in keep if e.kind == "latent"], skipped
 
 
 def _interp_pairs(Z: np.ndarray, k: int):
@@ -104,24 +121,35 @@ def _exposure(images, mask) -> float:
     return 0.25 / float(np.median(means)) if means else 1.0
 
 
-def build_site_data(entries, space, settings: ExploreSettings, envmap=None, progress=None, library=""):
-    """(data for the page, {relative path: PNG bytes})."""
+def build_site_data(entries, space, settings: ExploreSettings, envmap=None, progress=None, library="",
+                    archive=None):
+    """(data for the page, {relative path: PNG bytes}). ``space``: the latents' model (None when
+    there is no latent entry)."""
+    from ..bench.envmap import default_envmap
+
+    envmap = envmap or default_envmap()
     n = len(entries)
-    Z = np.stack([np.asarray(e.z, np.float64) for e in entries])
-    xy, ratio = pca_2d(Z)
+    lat = [i for i, e in enumerate(entries) if e.kind == "latent"]
+    Z = np.stack([np.asarray(entries[i].z, np.float64) for i in lat]) if lat else np.zeros((0, 7))
+    xy, ratio = pca_2d(Z) if lat else (np.zeros((0, 2)), np.zeros(2))
     scene = PointSphere(envmap, settings.resolution, settings.lights)
     step_scene = PointSphere(envmap, settings.step_resolution, settings.lights)
-    images, albedo = [], []
-    for e in entries:
-        brdf = space.entry_brdf(e)
+    images, albedo, nets, fidelity = [], [], [], {}
+    for i, e in enumerate(entries):
+        net = entry_net(e, archive)
+        brdf = space.entry_brdf(e) if e.kind == "latent" else net.brdf
         images.append(scene.render(brdf))
+        if e.kind == "latent":
+            fidelity[i] = rendering_psnr(images[-1], scene.render(net.brdf), scene.mask)
         albedo.append(directional_albedo(brdf))
+        nets.append(net)
         if progress:
             progress(1)
     exposure = _exposure(images, scene.mask)
     files = {f"thumbs/{i:04d}.png": thumbnail_png(im, exposure) for i, im in enumerate(images)}
     steps_t = [(s + 1) / (settings.steps + 1) for s in range(settings.steps)]
-    pairs = _interp_pairs(Z, min(settings.pair_neighbours, n - 1)) if settings.steps > 0 else []
+    pairs = ([(lat[a], lat[b]) for a, b in _interp_pairs(Z, min(settings.pair_neighbours, len(lat) - 1))]
+             if settings.steps > 0 and len(lat) > 1 else [])
     interps = {}
     for i, j in pairs:
         paths = []
@@ -134,35 +162,67 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
         if progress:
             progress(1)
     items = []
+    k_lat = min(settings.neighbours, len(lat) - 1)
     for i, e in enumerate(entries):
-        idx, dist = nearest(Z[i], Z, min(settings.neighbours, n - 1), exclude=i)
-        neigh = [{"index": int(j), "distance": round(float(d), 5),
-                  "psnr_db": round(float(rendering_psnr(images[i], images[j], scene.mask)), 2)}
-                 for j, d in zip(idx, dist)]
+        if e.kind == "latent":
+            li = lat.index(i)
+            idx, dist = nearest(Z[li], Z, k_lat, exclude=li)
+            neigh = [{"index": lat[int(j)], "distance": round(float(d), 5),
+                      "psnr_db": round(float(rendering_psnr(images[i], images[lat[int(j)]], scene.mask)), 2)}
+                     for j, d in zip(idx, dist)]
+        else:  # no latent: the most alike spheres of the whole library
+            ps = [(rendering_psnr(images[i], images[j], scene.mask), j) for j in range(n) if j != i]
+            ps.sort(key=lambda v: (-v[0], v[1]))
+            neigh = [{"index": j, "distance": None, "psnr_db": round(float(p), 2)}
+                     for p, j in ps[:min(settings.neighbours, n - 1)]]
         a = albedo[i]
-        items.append({"name": e.name, "x": round(float(xy[i, 0]), 5), "y": round(float(xy[i, 1]), 5),
-                      "z": [round(float(v), 5) for v in e.z], "albedo_max": round(a.max, 4),
-                      "albedo_mean": round(a.mean_luminance, 4), "thumb": f"thumbs/{i:04d}.png",
-                      "neighbours": neigh, "source_file": e.metadata.get("source_file", "")})
-    data = {"library": os.path.basename(library), "model": space.name, "count": n,
+        net64, groups = packed_b64(nets[i])
+        item = {"name": e.name, "kind": e.kind, "albedo_max": round(a.max, 4),
+                "albedo_mean": round(a.mean_luminance, 4), "thumb": f"thumbs/{i:04d}.png",
+                "neighbours": neigh, "source_file": e.metadata.get("source_file", ""),
+                "net": net64, "groups": groups, "net_source": nets[i].source}
+        if e.kind == "latent":
+            li = lat.index(i)
+            item.update({"x": round(float(xy[li, 0]), 5), "y": round(float(xy[li, 1]), 5),
+                         "z": [round(float(v), 5) for v in e.z], "live_psnr_db": round(float(fidelity[i]), 2)})
+        items.append(item)
+    live = {"resolution": settings.live_resolution, "environment": live_lights(envmap, settings.live_lights),
+            "quick": live_lights(envmap, max(1, settings.live_lights // 4)), "grid": list(LIVE_GRID),
+            "point": point_lights(), "exposure": round(exposure, 6), "point_exposure": 1.0}
+    data = {"library": os.path.basename(library), "model": space.name if space else "", "count": n,
             "pca_explained": [round(float(r), 4) for r in ratio], "steps_t": [round(t, 4) for t in steps_t],
-            "interpolations": interps, "entries": items,
+            "interpolations": interps, "entries": items, "live": live,
             "render": {"resolution": settings.resolution, "lights": settings.lights,
                        "step_resolution": settings.step_resolution,
                        "envmap": getattr(envmap, "name", "default"), "exposure": round(exposure, 6)}}
     return data, files
 
 
-def n_work_items(n_entries: int, settings: ExploreSettings) -> int:
-    k = min(settings.pair_neighbours, max(n_entries - 1, 0)) if settings.steps > 0 else 0
-    return n_entries + n_entries * k  # upper bound on the pairs
+def n_work_items(n_entries: int, settings: ExploreSettings, n_latents: int | None = None) -> int:
+    n_latents = n_entries if n_latents is None else n_latents
+    k = min(settings.pair_neighbours, max(n_latents - 1, 0)) if settings.steps > 0 else 0
+    return n_entries + n_latents * k  # upper bound on the pairs
+
+
+PAGE_ASSETS = {"{{SCRIPT}}": "explorer.js", "{{LIVE_FRAG}}": "live_frag.glsl",
+               "{{TONEMAP_FRAG}}": "tonemap_frag.glsl", "{{QUAD_VERT}}": "quad_vert.glsl",
+               "{{TABLE_FRAG}}": "table_frag.glsl"}
 
 
 def page_html(data: dict) -> str:
-    template = resources.files("brdfz.edit").joinpath("explorer.html").read_text(encoding="utf-8")
+    """index.html: the template with the data, the script and the shaders inlined (a page opened
+    from disk may not fetch files, so everything it evaluates is in it)."""
+    pkg = resources.files("brdfz.edit")
+    page = pkg.joinpath("explorer.html").read_text(encoding="utf-8")
     blob = json.dumps(data, sort_keys=True, separators=(",", ":")).replace("</", "<\\/")
     title = f"brdfz explorer: {data['library'] or 'library'}"
-    return template.replace("{{TITLE}}", _html_escape(title)).replace("{{DATA}}", blob)
+    page = page.replace("{{TITLE}}", _html_escape(title))
+    for key, name in PAGE_ASSETS.items():
+        text = pkg.joinpath(name).read_text(encoding="utf-8")
+        if "</script" in text.lower():
+            raise BrdfzError(f"page asset {name} contains '</script'")
+        page = page.replace(key, text)
+    return page.replace("{{DATA}}", blob)
 
 
 def _html_escape(s: str) -> str:
@@ -221,9 +281,11 @@ def explore(archive, out_dir: str, settings: ExploreSettings | None = None, forc
 
     settings = settings or ExploreSettings()
     check_output_dir(out_dir, force)
-    entries, skipped = library_latents(archive)
-    space = space or space_for_entry(entries[0], archive)
-    data, files = build_site_data(entries, space, settings, envmap, progress, library)
+    entries, skipped = library_entries(archive)
+    lat = [e for e in entries if e.kind == "latent"]
+    if space is None and lat:
+        space = space_for_entry(lat[0], archive)
+    data, files = build_site_data(entries, space, settings, envmap, progress, library, archive)
     data["skipped"] = [{"name": n, "why": w} for n, w in skipped]
     size = write_site(out_dir, data, files, force)
     return data, size, skipped
