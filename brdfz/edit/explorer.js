@@ -91,7 +91,7 @@ function lum(f) { return LUMA[0] * f[0] + LUMA[1] * f[1] + LUMA[2] * f[2]; }
 
 const live = {
   gl: null, error: null, yaw: 0, pitch: 0, mode: "environment", view: 0, stops: 0,
-  frames: 0, settled: 0, firstFrameMs: null, lastFrameMs: null, rotation: null, drawn: null, scale: 1,
+  frames: 0, settled: 0, log: [], scriptStartMs: performance.now(), firstFrameMs: null, lastFrameMs: null, rotation: null, drawn: null, scale: 1,
 };
 window.brdfzLive = live;
 
@@ -288,6 +288,7 @@ function drawLive(quick) {
   if (live.firstFrameMs === null) live.firstFrameMs = performance.now();
   live.drawn = { a: E[a].name, b: E[b].name, view, mode: live.mode, lights: set, n_lights: lights.directions.length,
                  resolution: R, quick: !!quick, yaw: live.yaw, pitch: live.pitch, ms };
+  live.log.push({ entry: E[a].name, quick: !!quick, ms: Math.round(ms * 10) / 10, grids: live.gridMs.length });
   if (!quick) live.settled += 1;
   $("livenote").textContent = `last frame ${ms.toFixed(0)} ms: ${lights.directions.length} light${lights.directions.length > 1 ? "s" : ""}, ` +
     `${R}x${R} pixels${quick ? " (quick frame)" : ""}; grid ${NU}x${NV}x${NW} ${live.gridFormat}`;
