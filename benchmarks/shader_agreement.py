@@ -5,10 +5,9 @@
 Every mainnet entry of the LIBs (with --requantize: its layers stored again in each of the five
 dtypes) runs as GLSL in WebGL2 (headless Chromium) and as C (gcc), on the direction pairs of
 brdfz.export.check.direction_pairs (random, wi close to wo, wi == wo, normal incidence, theta_h = 0,
-grazing, below the horizon). Printed: the worst relative error |got - ref| / max(|ref|, floor) per
-group, against the spec's reference (float32 network; floor 1e-4 1/sr, the GLSL test's) and for C
-against a float64 network (floor 1e-3 1/sr, the C test's): both floors allow 1e-7 1/sr absolute at
-the test's tolerance (1e-3 and 1e-4).
+grazing, below the horizon). Printed: the worst relative error |got - ref| / max(|ref|, 1e-3 1/sr)
+per group (the tests' measure: below 1e-3 1/sr an absolute error), against the spec's reference
+(float32 network) and against the same network in float64.
 
 --variants also runs two other GLSL feature computations on the same entries, to show why the
 spec uses the trig-free form with (wi - wo)/2: "wi-based" (the trig-free form with d rotated from
@@ -31,7 +30,7 @@ from brdfz.export.check import (
 )
 
 DTYPES = ("float32", "float16", "int8", "mixed", "mixed8")
-FLOOR_32, FLOOR_64 = 1e-4, 1e-3  # 1/sr
+FLOOR = 1e-3  # 1/sr
 
 _ACOS_FEATURES = """vec4 {p}_features(vec3 wi, vec3 wo) {{
     vec3 h = normalize(wi + wo);
@@ -82,7 +81,7 @@ def report(label, groups, got, ref, floor):
     for name, (wi, _) in groups.items():
         cells.append(f"{err[start:start + len(wi)].max():.1e}")
         start += len(wi)
-    print(f"  {label:28s} " + " ".join(f"{c:>9s}" for c in cells) + f"   worst {err.max():.2e}")
+    print(f"  {label:30s} " + " ".join(f"{c:>9s}" for c in cells) + f"   worst {err.max():.2e}")
     return float(err.max())
 
 
@@ -98,7 +97,7 @@ def main() -> int:
     entries = entries_of(args.libs, args.requantize)
     print(f"{len(entries)} entries, {len(wi)} direction pairs; groups: " + ", ".join(
         f"{n} ({len(g[0])})" for n, g in groups.items()))
-    print(f"{'':30s} " + " ".join(f"{re.sub(r'[^a-z]', '', n)[:9]:>9s}" for n in groups))
+    print(f"{'':32s} " + " ".join(f"{re.sub(r'[^a-z]', '', n)[:9]:>9s}" for n in groups))
     t = time.time()
     c_results = eval_c({f"m{k}": c_source(e, f"m{k}") for k, e in enumerate(entries)}, wi, wo)
     c_time = time.time() - t
@@ -114,19 +113,21 @@ def main() -> int:
         for e, c in zip(entries, c_results):
             r32, r64 = reference_eval(e, wi, wo), reference_eval(e, wi, wo, "float64")
             print(f"{e.name} ({e.dtype}, {'-'.join(map(str, e.widths))}, f_r up to {r32.max():.3g} 1/sr)")
-            keep("float32 network vs float64 network", report("float32 net vs float64 net", groups, r32, r64, FLOOR_32))
-            keep("C vs float64 network (floor 1e-3)", report("C vs float64 net", groups, c, r64, FLOOR_64))
-            keep("C vs float32 network", report("C vs float32 net", groups, c, r32, FLOOR_32))
+            keep("float32 network vs float64 network", report("float32 net vs float64 net", groups, r32, r64, FLOOR))
+            keep("C vs float64 network", report("C vs float64 net", groups, c, r64, FLOOR))
+            keep("C vs float32 network", report("C vs float32 net", groups, c, r32, FLOOR))
             if ev is None:
                 continue
             for name in (("trig-free", "wi-based", "acos") if args.variants else ("trig-free",)):
                 g = ev.eval({"m": variant(glsl_source(e, "m"), name, "m")}, wi, wo)[0]
-                keep(f"GLSL {name} vs float32 network", report(f"GLSL {name} vs float32 net", groups, g, r32, FLOOR_32))
+                keep(f"GLSL {name} vs float32 network", report(f"GLSL {name} vs float32 net", groups, g, r32, FLOOR))
+                if name == "trig-free":
+                    keep("GLSL trig-free vs float64 network", report("GLSL trig-free vs float64 net", groups, g, r64, FLOOR))
         glsl_time = time.time() - t
     finally:
         if ev is not None:
             ev.close()
-    print("\nworst over all entries (relative; floor 1e-4 1/sr, C vs float64 network 1e-3):")
+    print("\nworst over all entries (|got - ref| / max(|ref|, 1e-3 1/sr)):")
     for k, v in worst.items():
         print(f"  {k:40s} {v:.2e}")
     print(f"C: {c_time:.1f} s to compile and run; " + (f"GLSL: {glsl_time:.1f} s" if ev else f"GLSL skipped: {glsl}"))

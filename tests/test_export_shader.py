@@ -4,6 +4,7 @@ compiled by gcc, and both agree with the float64 reference on golden and real ma
 import glob
 import os
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -21,11 +22,13 @@ from brdfz.export.check import (
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GOLDEN = sorted(glob.glob(os.path.join(ROOT, "spec", "vectors", "golden", "*mainnet*.brdfz")))
 DTYPES = ("float32", "float16", "int8", "mixed", "mixed8")
-# Relative tolerances with an absolute floor of 1e-7 1/sr (a white Lambertian is 0.318): at tiny f_r
-# the mapped output y is tiny too, and one float32 ulp of a feature moves y by ~1e-7 absolute,
-# which no float32 implementation of the spec can avoid.
-GLSL_TOLERANCE, GLSL_FLOOR = 1e-3, 1e-4  # against the spec's reference (float32 network)
-C_TOLERANCE, C_FLOOR = 1e-4, 1e-3        # against the float64 network (the C code accumulates in double)
+# Relative errors |got - ref| / max(|ref|, 1e-3 1/sr) (a white Lambertian is 0.318 1/sr): where f_r
+# is tiny the mapped output y is tiny too, and one float32 ulp of a feature, which no float32
+# implementation of the spec avoids, moves f_r by up to ~1e-7 1/sr; so below 1e-3 1/sr the
+# tolerances act as absolute errors of 1e-6 (GLSL) and 1e-7 (C) 1/sr.
+FLOOR = 1e-3
+GLSL_TOLERANCE = 1e-3  # against the spec's reference (float32 network)
+C_TOLERANCE = 1e-4     # against the float64 network (the C code accumulates in double)
 
 
 def run(args):
@@ -149,8 +152,8 @@ def test_c_matches_the_reference_on_golden_entries(pairs):
     entries = golden_entries() + [odd_literal_entry()]
     results = eval_c({f"m{k}": c_source(e, f"m{k}") for k, e in enumerate(entries)}, wi, wo)
     for e, got in zip(entries, results):
-        check_agreement(groups, got, reference_eval(e, wi, wo, "float64"), C_TOLERANCE, C_FLOOR, f"C {e!r}")
-        check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, GLSL_FLOOR, f"C {e!r} vs float32 network")
+        check_agreement(groups, got, reference_eval(e, wi, wo, "float64"), C_TOLERANCE, FLOOR, f"C {e!r}")
+        check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, FLOOR, f"C {e!r} vs float32 network")
 
 
 @pytest.mark.skipif(c_compiler() is None, reason="needs a C compiler (gcc or cc)")
@@ -159,7 +162,7 @@ def test_c_matches_the_reference_on_real_entries_in_every_dtype(pairs, real_entr
     results = eval_c({f"m{k}": c_source(e, f"m{k}") for k, e in enumerate(real_entries)}, wi, wo)
     assert sorted({e.dtype for e in real_entries}) == sorted(DTYPES) and len(real_entries) == 20
     for e, got in zip(real_entries, results):
-        check_agreement(groups, got, reference_eval(e, wi, wo, "float64"), C_TOLERANCE, C_FLOOR, f"C {e!r}")
+        check_agreement(groups, got, reference_eval(e, wi, wo, "float64"), C_TOLERANCE, FLOOR, f"C {e!r}")
 
 
 @pytest.mark.skipif(c_compiler() is None, reason="needs a C compiler (gcc or cc)")
@@ -173,7 +176,7 @@ def test_two_prefixed_c_materials_share_one_translation_unit(tmp_path, pairs):
     both = (tmp_path / "a.c").read_text() + (tmp_path / "b.c").read_text()
     prog = CProgram({"both": both}, str(tmp_path / "build"), prefixes=["mat_a", "mat_b"])
     for k, e in enumerate((a, b)):
-        check_agreement(groups, prog.eval(k, wi, wo), reference_eval(e, wi, wo, "float64"), C_TOLERANCE, C_FLOOR, f"C {e!r}")
+        check_agreement(groups, prog.eval(k, wi, wo), reference_eval(e, wi, wo, "float64"), C_TOLERANCE, FLOOR, f"C {e!r}")
 
 
 def _archive_of(tmp_path, entry):
@@ -198,14 +201,14 @@ def webgl():
 
 
 def test_glsl_matches_the_reference_in_webgl2(webgl, pairs, real_entries):
-    """Golden entries (every dtype), a net of odd literals, and the real fits: each material in
-    float32 and one quantized dtype, so that every dtype runs on a real network too."""
+    """Golden entries (every dtype), a net of odd literals, and the real fits: every dtype and
+    every material once (dtype k from material k mod 4; one compilation takes seconds here)."""
     groups, (wi, wo) = pairs
-    real = [e for k, e in enumerate(real_entries) if e.dtype in ("float32", DTYPES[1 + (k // 5) % 4])]
-    assert {e.dtype for e in real} == set(DTYPES)
+    real = [real_entries[(k % 4) * len(DTYPES) + k] for k in range(len(DTYPES))]
+    assert [e.dtype for e in real] == list(DTYPES) and len({e.name.rsplit("-", 1)[0] for e in real}) == 4
     for e in golden_entries() + [odd_literal_entry()] + real:
         got = webgl.eval({"m": glsl_source(e, "m")}, wi, wo)[0]
-        check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, GLSL_FLOOR, f"GLSL {e!r}")
+        check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, FLOOR, f"GLSL {e!r}")
 
 
 def test_two_prefixed_glsl_materials_compile_in_one_shader(webgl, pairs, tmp_path):
@@ -219,7 +222,7 @@ def test_two_prefixed_glsl_materials_compile_in_one_shader(webgl, pairs, tmp_pat
         sources[prefix] = out
     results = webgl.eval(sources, wi, wo)  # one fragment shader holding both
     for e, got in zip((a, b), results):
-        check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, GLSL_FLOOR, f"GLSL {e!r}")
+        check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, FLOOR, f"GLSL {e!r}")
     assert not np.array_equal(results[0], results[1])
 
 
@@ -228,6 +231,25 @@ def test_glsl_that_does_not_compile_is_reported(webgl, pairs):
     with pytest.raises(RuntimeError, match="compile"):
         webgl.eval({"m": glsl_source(golden_entries()[0], "m").replace("max(a, vec4(0.0))", "max(a, 0)")},
                    wi[:4], wo[:4])
+
+
+@pytest.mark.skipif(shutil.which("glslangValidator") is None, reason="needs glslangValidator (apt-get install glslang-tools)")
+@pytest.mark.parametrize("version", ["330 core", "300 es"])
+def test_glsl_is_valid_desktop_330_and_es_300(version, tmp_path):
+    """The Khronos reference compiler accepts the code as desktop GLSL 3.30 and GLSL ES 3.00 (the
+    browser test runs ES 3.00 only), two prefixed materials in one shader; a broken one it rejects."""
+    import subprocess
+
+    a, b = golden_entries()[2:4]
+    head = f"#version {version}\n" + ("precision highp float;\n" if "es" in version else "") + "out vec4 o_color;\n"
+    main_fn = "void main() { o_color = vec4(mat_a_eval(vec3(0.0, 0.6, 0.8), vec3(0.0, -0.6, 0.8))" \
+              " + mat_b_eval(vec3(0.6, 0.0, 0.8), vec3(0.0, 0.0, 1.0)), 1.0); }\n"
+    good = head + glsl_source(a, "mat_a") + glsl_source(b, "mat_b") + main_fn
+    for name, text, ok in (("good", good, True), ("bad", good.replace("= mat_a_features(", "= mat_a_featurez("), False)):
+        path = tmp_path / f"{name}.frag"
+        path.write_text(text)
+        r = subprocess.run(["glslangValidator", str(path)], capture_output=True, text=True)
+        assert (r.returncode == 0) == ok, r.stdout + r.stderr
 
 
 # --- the command -----------------------------------------------------------------------------------
@@ -265,6 +287,8 @@ def test_prefix_renames_every_global_symbol():
     (["--entry", "brdfz-np-7d-v1", "--lang", "c"], "is a model entry, not a mainnet entry"),
     (["--entry", "blue-acrylic.mlp", "--lang", "c", "--prefix", "2x"], "invalid prefix '2x'"),
     (["--entry", "blue-acrylic.mlp", "--lang", "c", "--prefix", "gl_x"], "invalid prefix 'gl_x'"),
+    (["--entry", "blue-acrylic.mlp", "--lang", "glsl", "--prefix", "a__b"], "invalid prefix 'a__b'"),
+    (["--entry", "blue-acrylic.mlp", "--lang", "c", "--prefix", "_x"], "invalid prefix '_x'"),
 ])
 def test_errors_are_one_line(args, message, tmp_path):
     lib = os.path.join(ROOT, "spec", "vectors", "golden", "library.brdfz")

@@ -32,8 +32,10 @@ def prefix_problem(prefix) -> str | None:
     """Why ``prefix`` cannot start the generated symbol names (in both GLSL and C), or None."""
     if not isinstance(prefix, str) or not _IDENTIFIER.match(prefix):
         return "must be a C/GLSL identifier (letters, digits, '_'; not starting with a digit)"
-    if prefix.startswith("gl_") or prefix.startswith("webgl") or prefix.startswith("_webgl"):
-        return "names starting with gl_, webgl or _webgl are reserved in GLSL/WebGL"
+    if prefix.startswith("_"):
+        return "must not start with '_' (C reserves such names at file scope)"
+    if prefix.startswith("gl_") or prefix.startswith("webgl"):
+        return "names starting with gl_ or webgl are reserved in GLSL/WebGL"
     if "__" in prefix or prefix.endswith("_"):
         # P + "_W1" must not contain "__": GLSL reserves such names
         return "must not contain '__' or end with '_' (GLSL reserves names containing '__')"
