@@ -2,6 +2,8 @@
 
 import json
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -125,3 +127,38 @@ def test_page_in_headless_chromium(site, tmp_path):
     assert seen["blend_t"] == "t = 0.33"
     w, h = read_png_size(shot.read_bytes())
     assert (w, h) == (1180, 900)
+
+
+def test_mainnet_entries_are_shown_off_the_map(library, tmp_path):
+    """A library of mainNet entries only: no map, neighbours by rendering PSNR, every network in the page."""
+    from brdfz.archive import Archive, MainnetEntry, write_archive
+    from brdfz.edit.viewer import entry_net, pack_net
+
+    arc = read_archive(str(library))
+    mains = [MainnetEntry(f"{e.name}-m", entry_net(e, arc).layers, "float16") for e in arc.latents()[:3]]
+    lib = tmp_path / "mains.brdfz"
+    write_archive(Archive(mains), str(lib))
+    out = tmp_path / "site"
+    r = run("explore", lib, "-o", out, *SMALL, "--json")
+    assert r.exit_code == 0, r.output
+    data = page_data(out)
+    assert [e["kind"] for e in data["entries"]] == ["mainnet"] * 3 and data["interpolations"] == {}
+    for i, e in enumerate(data["entries"]):
+        assert "x" not in e and len(e["neighbours"]) == 2
+        assert [n["distance"] for n in e["neighbours"]] == [None, None]
+        assert e["neighbours"][0]["psnr_db"] >= e["neighbours"][1]["psnr_db"]
+        import base64
+        flat, groups = pack_net(entry_net(read_archive(str(lib)).entries[i]))
+        assert base64.b64decode(e["net"]) == flat.tobytes() and e["groups"] == groups
+
+
+def test_a_library_without_brdf_entries_is_refused(tmp_path):
+    from brdfz.archive import Archive, write_archive
+
+    lib = tmp_path / "empty.brdfz"
+    write_archive(Archive([]), str(lib))
+    r = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "explore", str(lib), "-o", str(tmp_path / "s")],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and str(lib) in r.stderr and "no latent or mainnet entry" in r.stderr
+    assert not (tmp_path / "s").exists()

@@ -282,7 +282,7 @@ def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_reso
                                steps=steps if pairs else 0, resolution=resolution, lights=lights,
                                step_resolution=step_resolution, live_resolution=live_resolution,
                                live_lights=live_lights)
-    entries, _ = library_entries(arc)
+    entries, _ = library_entries(arc, library)
     n_latents = sum(e.kind == "latent" for e in entries)
     with Progress(n_work_items(len(entries), settings, n_latents), "rendering", quiet) as bar:
         data, size, skipped = explore(arc, output, settings, force=force, envmap=env, progress=bar.update,

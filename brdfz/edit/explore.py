@@ -73,15 +73,15 @@ def pca_2d(Z: np.ndarray):
     return xy, np.pad(ratio, (0, 2 - ratio.size))
 
 
-def library_entries(archive):
+def library_entries(archive, path: str | None = None):
     """(entries shown, skipped [(name, why)]): the latent entries of the model most of the
-    library's latents use, and every mainNet entry, in archive order."""
+    library's latents use, and every mainNet entry, in archive order. ``path``: for the error."""
     from ..archive import LatentEntry, MainnetEntry, ModelEntry
     from .space import model_key, model_label
 
     lat = [e for e in archive.entries if isinstance(e, LatentEntry)]
     if not lat and not any(isinstance(e, MainnetEntry) for e in archive.entries):
-        raise BrdfzError("the library holds no latent or mainnet entry: nothing to explore")
+        raise BrdfzError("holds no latent or mainnet entry: nothing to explore", path)
     best = None
     if lat:
         counts: dict = {}
@@ -281,7 +281,7 @@ def explore(archive, out_dir: str, settings: ExploreSettings | None = None, forc
 
     settings = settings or ExploreSettings()
     check_output_dir(out_dir, force)
-    entries, skipped = library_entries(archive)
+    entries, skipped = library_entries(archive, library or None)
     lat = [e for e in entries if e.kind == "latent"]
     if space is None and lat:
         space = space_for_entry(lat[0], archive)
