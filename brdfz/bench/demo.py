@@ -18,8 +18,9 @@ DEMO_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 # A plastic (vinyl film), a paint and a metallic-flake paint; their brdfz-latent PSNR on the
 # default environment sits near the mean of the 19 RGL files (benchmarks/results/2026-12-15-rgl.json).
 DEMO_MEASURED = ("aurora_white_rgb", "colodur_azure_4e_rgb", "irid_flake_paint2_rgb")
-# One metal lobe: a 5-material run (a Lambert too) took 246 s of CPU against the 4-material run's
-# estimated 197 s, the first keeping 2 idle cores busy past the 2 minutes a first run should take.
+# One metal lobe: with lambert-terracotta too, the run took 246 s of CPU (user + sys of `time brdfz
+# bench`, AMD EPYC, 2 cores shared with other jobs), more than 2 cores give in the 2 minutes a
+# first run should take.
 DEMO_ANALYTIC = ("ggx-gold",)
 DEMO_METHODS = ("npf,pca-k5,brdfz-latent,brdfz-mainnet",)
 SEEN_SPLIT = "seen-in-training"
