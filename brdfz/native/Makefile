@@ -17,7 +17,8 @@ LDLIBS ?= -lzstd -lm
 VECTORS ?= $(SRC_DIR)/../../spec/vectors
 FUZZ_FLAGS ?= -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
-REQUIRED := -std=c99 -I$(SRC_DIR)/include -fPIC
+# -fno-math-errno: sqrtf without errno is one instruction, which lets the evaluator's loops vectorize
+REQUIRED := -std=c99 -I$(SRC_DIR)/include -fPIC -fno-math-errno
 WARN := -Wall -Wextra
 LIB_SRC := $(wildcard $(SRC_DIR)/src/*.c)
 LIB_OBJ := $(patsubst $(SRC_DIR)/src/%.c,$(BUILD)/obj/%.o,$(LIB_SRC))

@@ -5,6 +5,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "blockmath.h"
 #include "internal.h"
 
 #ifndef BZ_BLOCK
@@ -76,21 +77,24 @@ static const float *network(const brdfz_mainnet *net, scratch *s)
     return in;
 }
 
-/* f_r = expm1^4(0.15 y) for the first `count` points of a block, 0 where mask[p] is 0. */
+/* f_r = expm1^4(0.15 y) for the first `count` points of a block, 0 where mask[p] is 0. The whole
+ * block is mapped channel by channel (a vectorized loop), then interleaved into RGB. */
 static void unmap(const float *y, const unsigned char *mask, size_t count, float *rgb)
 {
+    float f[3 * BZ_BLOCK];
     size_t p;
     int c;
-    for (p = 0; p < count; p++) {
-        for (c = 0; c < 3; c++) {
-            float v = 0.0f;
-            if (mask[p]) {
-                v = 0.15f * y[c * BZ_BLOCK + p];
-                v = expm1f(expm1f(expm1f(expm1f(v))));
-            }
-            rgb[3 * p + c] = v;
+    for (c = 0; c < 3; c++) {
+        const float *yc = y + c * BZ_BLOCK;
+        float *fc = f + c * BZ_BLOCK;
+        for (p = 0; p < BZ_BLOCK; p++) {
+            float v = bz_expm1_pos(bz_expm1_pos(bz_expm1_pos(bz_expm1_pos(0.15f * yc[p]))));
+            fc[p] = bz_pick(mask[p], v, 0.0f);
         }
     }
+    for (p = 0; p < count; p++)
+        for (c = 0; c < 3; c++)
+            rgb[3 * p + c] = f[c * BZ_BLOCK + p];
 }
 
 static brdfz_result scratch_open(const brdfz_mainnet *net, float *stack, scratch *s, brdfz_error *error)
@@ -113,39 +117,54 @@ static void scratch_close(const brdfz_mainnet *net, float *stack, scratch *s)
         bz_free(net->alloc, s->a);
 }
 
-/* The features of spec section 10 from unit directions, by its trig-free procedure: theta_h and
- * theta_d from atan2(sin, cos), the rotation into h's frame done with cosines and sines taken
- * straight from h, and sin(2 phi_d), cos(2 phi_d) from the rotated vector's x and y. The vector
- * rotated is p = (wi - wo) / 2, wi's part across h: wi itself would cancel where wi is close to
- * h (small theta_d), costing float32 up to 1e-5 in sin/cos(2 phi_d) and 3e-4 relative in f_r,
- * while wi - wo is exact there (Sterbenz). Returns 0 below the horizon. */
-static int direction_features(const float *wi, const float *wo, float x[4])
+/* The features of spec section 10 from unit directions, by its trig-free procedure, for the
+ * points start .. start + count - 1 into x[4][BZ_BLOCK] (point-minor), mask[p] = above the
+ * horizon. theta_h and theta_d come from atan2(sin, cos), the rotation into h's frame uses the
+ * cosines and sines taken straight from h, and sin(2 phi_d), cos(2 phi_d) come from the rotated
+ * vector's x and y. The vector rotated is p = (wi - wo) / 2, wi's part across h: wi itself would
+ * cancel where wi is close to h (small theta_d), costing float32 up to 1e-5 in sin/cos(2 phi_d)
+ * and 3e-4 relative in f_r, while wi - wo is exact there (Sterbenz). Every quantity is computed
+ * for every point and chosen by selects, with safe denominators, so that the loop vectorizes
+ * (square roots too, where the build has -fno-math-errno, as the Makefile's does); lanes past
+ * `count` repeat the first point and are masked off. */
+static void direction_features(const float *wi, const float *wo, size_t start, size_t count, float *x,
+                               unsigned char *mask)
 {
-    float hx, hy, hz, len, r, c, s, px, py, pz, dx, dy, dz, q, theta_h, theta_d;
-    if (!(wi[2] > 0.0f) || !(wo[2] > 0.0f)) {
-        x[0] = x[1] = x[2] = 0.0f, x[3] = 1.0f;
-        return 0;
+    float d[6][BZ_BLOCK]; /* wi and wo, coordinate-major */
+    size_t p;
+    for (p = 0; p < BZ_BLOCK; p++) {
+        size_t k = 3 * (start + (p < count ? p : 0));
+        d[0][p] = wi[k], d[1][p] = wi[k + 1], d[2][p] = wi[k + 2];
+        d[3][p] = wo[k], d[4][p] = wo[k + 1], d[5][p] = wo[k + 2];
     }
-    hx = wi[0] + wo[0], hy = wi[1] + wo[1], hz = wi[2] + wo[2];
-    len = sqrtf(hx * hx + hy * hy + hz * hz);
-    hx /= len, hy /= len, hz /= len;
-    r = sqrtf(hx * hx + hy * hy);                               /* sin theta_h */
-    theta_h = r > 0.0f ? atan2f(r, hz) : 0.0f;
-    if (r > 0.0f)
-        c = hx / r, s = hy / r;                                 /* cos phi_h, sin phi_h */
-    else
-        c = 1.0f, s = 0.0f;
-    px = 0.5f * (wi[0] - wo[0]), py = 0.5f * (wi[1] - wo[1]), pz = 0.5f * (wi[2] - wo[2]);
-    dx = hz * (c * px + s * py) - r * pz;                       /* rotate_y(rotate_z(p, -phi_h), -theta_h) */
-    dy = -s * px + c * py;
-    dz = wi[0] * hx + wi[1] * hy + wi[2] * hz;                  /* cos theta_d */
-    q = dx * dx + dy * dy;                                      /* sin^2 theta_d */
-    theta_d = q > 0.0f ? atan2f(sqrtf(q), dz) : 0.0f;
-    x[0] = sqrtf(theta_h / HALF_PI_F);
-    x[1] = theta_d / HALF_PI_F;
-    x[2] = q > 0.0f ? 2.0f * dx * dy / q : 0.0f;
-    x[3] = q > 0.0f ? (dx * dx - dy * dy) / q : 1.0f;
-    return 1;
+    for (p = 0; p < BZ_BLOCK; p++) {
+        float ix = d[0][p], iy = d[1][p], iz = d[2][p], ox = d[3][p], oy = d[4][p], oz = d[5][p];
+        float hx = ix + ox, hy = iy + oy, hz = iz + oz;
+        float len2 = hx * hx + hy * hy + hz * hz;
+        float inv = 1.0f / sqrtf(bz_pick(len2 > 0.0f, len2, 1.0f));
+        float r, rs, c, s, px, py, pz, dx, dy, dz, q, qs, theta_h, theta_d;
+        hx *= inv, hy *= inv, hz *= inv;
+        hz = bz_pick(hz > 0.0f, hz, 0.0f);                       /* below the horizon: masked anyway */
+        r = sqrtf(hx * hx + hy * hy);                             /* sin theta_h */
+        theta_h = bz_atan2_pos(r, hz);
+        rs = bz_pick(r > 0.0f, r, 1.0f);
+        c = bz_pick(r > 0.0f, hx / rs, 1.0f);                     /* cos phi_h */
+        s = bz_pick(r > 0.0f, hy / rs, 0.0f);                     /* sin phi_h */
+        px = 0.5f * (ix - ox), py = 0.5f * (iy - oy), pz = 0.5f * (iz - oz);
+        dx = hz * (c * px + s * py) - r * pz;                     /* rotate_y(rotate_z(p, -phi_h), -theta_h) */
+        dy = -s * px + c * py;
+        dz = ix * hx + iy * hy + iz * hz;                         /* cos theta_d */
+        dz = bz_pick(dz > 0.0f, dz, 0.0f);
+        q = dx * dx + dy * dy;                                    /* sin^2 theta_d */
+        qs = bz_pick(q > 0.0f, q, 1.0f);
+        theta_d = bz_atan2_pos(sqrtf(q), dz);
+        x[p] = sqrtf(theta_h / HALF_PI_F);
+        x[BZ_BLOCK + p] = theta_d / HALF_PI_F;
+        x[2 * BZ_BLOCK + p] = bz_pick(q > 0.0f, 2.0f * dx * dy / qs, 0.0f);
+        x[3 * BZ_BLOCK + p] = bz_pick(q > 0.0f, (dx * dx - dy * dy) / qs, 1.0f);
+    }
+    for (p = 0; p < BZ_BLOCK; p++) /* apart: a byte store in the loop above keeps SSE2 from vectorizing it */
+        mask[p] = (unsigned char)((d[2][p] > 0.0f) & (d[5][p] > 0.0f) & (p < count));
 }
 
 /* The features from Rusinkiewicz angles in double, rounded once to float32; 0 below the horizon. */
@@ -159,25 +178,49 @@ static int angle_features(double th, double td, double pd, float x[4])
     return a - b > 0.0 && a + b > 0.0;
 }
 
-typedef int (*features_fn)(const void *src, size_t k, float x[4]);
+/* Fills x[4][BZ_BLOCK] and mask[BZ_BLOCK] for the points start .. start + count - 1 of src. */
+typedef void (*features_fn)(const void *src, size_t start, size_t count, float *x, unsigned char *mask);
 
-static int from_dirs(const void *src, size_t k, float x[4])
+static void from_dirs(const void *src, size_t start, size_t count, float *x, unsigned char *mask)
 {
     const float *const *d = (const float *const *)src;
-    return direction_features(d[0] + 3 * k, d[1] + 3 * k, x);
+    direction_features(d[0], d[1], start, count, x, mask);
 }
 
-static int from_angles(const void *src, size_t k, float x[4])
+typedef int (*point_features_fn)(const void *src, size_t k, float x[4]);
+
+static void point_by_point(point_features_fn features, const void *src, size_t start, size_t count, float *x,
+                           unsigned char *mask)
+{
+    size_t p;
+    for (p = 0; p < BZ_BLOCK; p++) {
+        float v[4] = {0.0f, 0.0f, 0.0f, 0.0f};
+        mask[p] = (unsigned char)(p < count ? features(src, start + p, v) : 0);
+        x[p] = v[0], x[BZ_BLOCK + p] = v[1], x[2 * BZ_BLOCK + p] = v[2], x[3 * BZ_BLOCK + p] = v[3];
+    }
+}
+
+static int angle_point(const void *src, size_t k, float x[4])
 {
     const double *a = (const double *)src + 3 * k;
     return angle_features(a[0], a[1], a[2], x);
 }
 
-static int from_bins(const void *src, size_t k, float x[4])
+static int bin_point(const void *src, size_t k, float x[4])
 {
     double a[3];
     brdfz_merl_bin_angles(((const uint32_t *)src)[k], a);
     return angle_features(a[0], a[1], a[2], x);
+}
+
+static void from_angles(const void *src, size_t start, size_t count, float *x, unsigned char *mask)
+{
+    point_by_point(angle_point, src, start, count, x, mask);
+}
+
+static void from_bins(const void *src, size_t start, size_t count, float *x, unsigned char *mask)
+{
+    point_by_point(bin_point, src, start, count, x, mask);
 }
 
 static brdfz_result run(const brdfz_mainnet *net, features_fn features, const void *src, size_t n, float *rgb,
@@ -194,15 +237,8 @@ static brdfz_result run(const brdfz_mainnet *net, features_fn features, const vo
     if (r != BRDFZ_OK)
         return r;
     for (start = 0; start < n; start += BZ_BLOCK) {
-        size_t count = n - start < BZ_BLOCK ? n - start : BZ_BLOCK, p;
-        float x[4];
-        for (p = 0; p < BZ_BLOCK; p++) {
-            if (p < count)
-                mask[p] = (unsigned char)features(src, start + p, x);
-            else
-                x[0] = x[1] = x[2] = x[3] = 0.0f, mask[p] = 0;
-            s.a[p] = x[0], s.a[BZ_BLOCK + p] = x[1], s.a[2 * BZ_BLOCK + p] = x[2], s.a[3 * BZ_BLOCK + p] = x[3];
-        }
+        size_t count = n - start < BZ_BLOCK ? n - start : BZ_BLOCK;
+        features(src, start, count, s.a, mask);
         unmap(network(net, &s), mask, count, rgb + 3 * start);
     }
     scratch_close(net, stack, &s);
