@@ -42,10 +42,15 @@ def inputs(args):
         out += [("nbrdf", p) for p in sorted(glob.glob(os.path.join(args.nbrdf_dir, "*.binary")))]
     if args.rgl_dir:
         out += [("rgl", p) for p in sorted(glob.glob(os.path.join(args.rgl_dir, "*.bsdf")))]
+    def name(sp):
+        return os.path.splitext(os.path.basename(sp[1]))[0]
+
     if args.only:
-        keep = set(args.only.split(","))
-        out = [(s, p) for s, p in out if os.path.splitext(os.path.basename(p))[0] in keep]
-    return out
+        out = [sp for sp in out if name(sp) in set(args.only.split(","))]
+    if args.skip:
+        out = [sp for sp in out if name(sp) not in set(args.skip.split(","))]
+    first = (args.first or "").split(",")
+    return sorted(out, key=lambda sp: first.index(name(sp)) if name(sp) in first else len(first))
 
 
 def latent_entry(rt, path, name, cache):
@@ -89,12 +94,31 @@ def main(argv=None):
     ap.add_argument("--nbrdf-dir", default=None, help="folder of the 40 NBRDF .binary tables")
     ap.add_argument("--rgl-dir", default=None, help="folder of the RGL .bsdf files (default: shared data)")
     ap.add_argument("--only", default=None, help="comma-separated input names")
+    ap.add_argument("--skip", default=None, help="comma-separated input names to leave out")
+    ap.add_argument("--first", default=None, help="comma-separated input names to run first, in this order")
     ap.add_argument("--objectives", default="highlight,mapped")
     ap.add_argument("--dtype", default=ConvertSettings.dtype)
     ap.add_argument("--steps", type=int, default=ConvertSettings.steps)
+    ap.add_argument("--share", type=float, default=ConvertSettings.share, help="highlight objective's share")
     ap.add_argument("--cache", default="/tmp/brdfz-convert-latents", help="latent entries cache folder")
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--json", default=None, help="results (rewritten after every input)")
+    ap.add_argument("--shard", default="0/1", help="i/n: every n-th input from the i-th (parallel runs)")
+    ap.add_argument("--merge", nargs="*", default=None, help="only merge these result files into --json")
     args = ap.parse_args(argv)
+    if args.merge is not None:
+        rows, head = [], None
+        for p in args.merge:
+            with open(p) as f:
+                d = json.load(f)
+            rows += d["rows"]
+            head = head or d
+        objectives = [o for o in ("highlight", "mapped") if all(o in r for r in rows)]
+        done = dict(head, rows=sorted(rows, key=lambda r: (r["set"], r["name"])), merged_from=args.merge,
+                    summary=summary(rows, objectives, head["environments"]))
+        print(json.dumps(done["summary"], indent=2))
+        with open(args.json, "w") as f:
+            json.dump(done, f, indent=1, sort_keys=True)
+        return
     if args.rgl_dir is None:
         from brdfz.bench.paths import shared_path
 
@@ -105,30 +129,35 @@ def main(argv=None):
     scenes = [LitSphere(env, 128, 512) for env in report_envmaps()]
     envs = [s.envmap.name for s in scenes]
     rows = []
-    for set_name, path in inputs(args):
+    i, n = (int(v) for v in args.shard.split("/"))
+    command = " ".join(["python", "benchmarks/convert_to_mainnet.py"] + (argv or sys.argv[1:]))
+    for set_name, path in inputs(args)[i::n]:
         name = os.path.splitext(os.path.basename(path))[0]
         ref = Material(name, "rgl" if set_name == "rgl" else "merl", path).load()
         scorer = ReferenceScorer(ref, scenes)
         entry, enc_s = latent_entry(rt, path, name, args.cache)
-        row = {"name": name, "set": set_name, "encode_seconds": round(enc_s, 2),
-               "latent_psnr": dict(zip(envs, scorer.psnrs(decode_entry(entry, runtime=rt))))}
+        t = time.perf_counter()
+        latent_table = decode_entry(entry, runtime=rt)
+        dec_s = time.perf_counter() - t
+        row = {"name": name, "set": set_name, "encode_seconds": round(enc_s, 2), "decode_seconds": round(dec_s, 2),
+               "latent_psnr": dict(zip(envs, scorer.psnrs(latent_table)))}
         for obj in objectives:
             t = time.perf_counter()
-            mn, info = convert_entry(entry, settings=ConvertSettings(dtype=args.dtype, steps=args.steps, objective=obj),
-                                     runtime=rt)
-            dt = time.perf_counter() - t
+            mn, info = convert_entry(entry, settings=ConvertSettings(dtype=args.dtype, steps=args.steps, objective=obj,
+                                                                   share=args.share),
+                                     runtime=rt, table=latent_table)
+            dt = time.perf_counter() - t + dec_s  # a conversion decodes the latent's table first
             row[obj] = {"psnr": dict(zip(envs, scorer.psnrs(decode_entry(mn)))), "seconds": round(dt, 2),
                         "info": info}
         rows.append(row)
         print(name, row["latent_psnr"], {o: (row[o]["psnr"], row[o]["seconds"]) for o in objectives},
               flush=True, file=sys.stderr)
-    result = {"command": " ".join(["python", "benchmarks/convert_to_mainnet.py"] + (argv or sys.argv[1:])),
-              "dtype": args.dtype, "steps": args.steps, "environments": envs,
-              "summary": summary(rows, objectives, envs), "rows": rows}
+        result = {"command": command, "dtype": args.dtype, "steps": args.steps, "environments": envs,
+                  "summary": summary(rows, objectives, envs), "rows": rows}
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(result, f, indent=1, sort_keys=True)
     print(json.dumps(result["summary"], indent=2))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=1, sort_keys=True)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ def register(cli: click.Group) -> None:
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=None,
               help="Fine-tuning steps on the latent's table (default 1000).")
 @click.option("--objective", type=click.Choice(["highlight", "mapped"]), default="highlight", show_default=True,
-              help="highlight: half the fitted bins drawn by their linear render error (keeps sharp peaks); "
+              help="highlight: 80% of the fitted bins drawn by their linear render error (keeps sharp peaks); "
                    "mapped: uniform bins, the plain mapped-domain error.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @force_option

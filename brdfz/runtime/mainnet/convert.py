@@ -10,7 +10,7 @@ library once its latents are converted. Per latent entry:
 2. the start is the hyperNet's mainNet for z when the entry's model ships one (else, or when it
    fits worse, a generic random mainNet);
 3. fine-tuning on the table's bins under the ``highlight`` objective (``finetune.OBJECTIVES``):
-   half of the points drawn by the linear render error a mapped error causes, so sharp peaks
+   80% of the points drawn by the linear render error a mapped error causes, so sharp peaks
    (f_r ~ 500 at theta_h = 0) keep their height; the int8 dtypes then continue the float16 fit
    through their rounding and choose a checkpoint by renders of the latent's table under the
    generated environments and by the objective's error on held-out bins (``quantized``).
@@ -27,7 +27,7 @@ import numpy as np
 
 from ...archive.storage import DEFAULT_MAINNET_DTYPE
 from ...errors import BrdfzError, ModelError
-from .finetune import OBJECTIVES, finetune_layers, mapped_rmse, merl_bin_measure, objective_points, render_weights
+from .finetune import HIGHLIGHT_SHARE, OBJECTIVES, finetune_layers, mapped_rmse, merl_bin_measure, objective_points, render_weights
 from .network import DEFAULT_WIDTHS, init_layers, widths_of
 from .quantization import DTYPES, QUANTIZED_DTYPES
 from .quantized import mapped_error, quantized_continuation, render_score, stored_or_none
@@ -43,14 +43,15 @@ class ConvertSettings:
     seed: int = 0
     objective: str = "highlight"  # one of finetune.OBJECTIVES
     points: int = CONVERT_POINTS
+    share: float = HIGHLIGHT_SHARE  # highlight objective: share of the points drawn by render weight
 
     def check(self) -> None:
         if self.dtype not in DTYPES:
             raise BrdfzError(f"unknown mainnet dtype {self.dtype!r} (one of {', '.join(DTYPES)})")
         if self.objective not in OBJECTIVES:
             raise BrdfzError(f"unknown objective {self.objective!r} (one of {', '.join(OBJECTIVES)})")
-        if self.steps < 0 or self.points < 1:
-            raise BrdfzError("steps must be >= 0 and points >= 1")
+        if self.steps < 0 or self.points < 1 or not 0 <= self.share <= 1:
+            raise BrdfzError("steps must be >= 0, points >= 1 and share in [0, 1]")
 
 
 def table_targets(table):
@@ -96,8 +97,8 @@ def fit_table(table, settings: ConvertSettings, start=None, widths=DEFAULT_WIDTH
     settings.check()
     x, y, w = table_targets(table)
     n = x.shape[0]
-    tr = objective_points(n, settings.points, settings.objective, w, settings.seed, salt=1)
-    ev = objective_points(n, CONVERT_EVAL_POINTS, settings.objective, w, settings.seed, salt=2)
+    tr = objective_points(n, settings.points, settings.objective, w, settings.seed, salt=1, share=settings.share)
+    ev = objective_points(n, CONVERT_EVAL_POINTS, settings.objective, w, settings.seed, salt=2, share=settings.share)
     uni = objective_points(n, CONVERT_EVAL_POINTS, "mapped", None, settings.seed, salt=3)
     xt, yt, xe, ye = x[tr], y[tr], x[ev], y[ev]
     error = mapped_error(xe, ye)
@@ -154,15 +155,15 @@ def converted_metadata(entry, settings: ConvertSettings, info: dict) -> dict:
     return meta
 
 
-def convert_entry(entry, archive=None, settings: ConvertSettings | None = None, runtime=None):
+def convert_entry(entry, archive=None, settings: ConvertSettings | None = None, runtime=None, table=None):
     """A latent entry -> (MainnetEntry with the same name, info). ``runtime``: the entry's model
-    (default: the one ``brdfz decode`` would use)."""
+    (default: the one ``brdfz decode`` would use); ``table``: its decoded table, if already made."""
     from ...archive import MainnetEntry
     from ...codec import decode_entry, runtime_for
 
     settings = settings or ConvertSettings()
     settings.check()
     runtime = runtime or runtime_for(entry, archive)
-    table = decode_entry(entry, archive, runtime)
+    table = decode_entry(entry, archive, runtime) if table is None else table
     layers, info = fit_table(table, settings, start=_start_layers(runtime, entry.z, DEFAULT_WIDTHS))
     return MainnetEntry(entry.name, layers, settings.dtype, converted_metadata(entry, settings, info)), info

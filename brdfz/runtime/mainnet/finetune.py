@@ -200,7 +200,7 @@ def mapped_rmse(layers, x, y) -> float:
 # The fine-tuning loss is always a mapped-domain MSE, but the points it is taken over decide what
 # it measures. "mapped" draws them uniformly (over the observations or the MERL bins): the NP's own
 # training loss, which barely notices a peak of f_r ~ 500 that comes out 30-40% low, because the
-# mapping is ~log^4. "highlight" draws a share of them in proportion to the first-order *linear*
+# mapping is ~log^4. "highlight" draws a share (HIGHLIGHT_SHARE) of them in proportion to the first-order *linear*
 # render error a mapped error causes there,
 #     (df/dy)^2 cos(theta_i)^2 cos(theta_o) x (the measure of the (w_i, w_o) pairs the point stands for),
 # (cos theta_o: an orthographic camera's pixels per unit normal), and the rest uniformly, so that
@@ -208,7 +208,13 @@ def mapped_rmse(layers, x, y) -> float:
 # replacement) rather than weighting them keeps every mini-batch informative: the linear weights
 # span ~1e9 from the diffuse floor to a sharp peak.
 OBJECTIVES = ("mapped", "highlight")
-HIGHLIGHT_SHARE = 0.5  # share of the fine-tuning points drawn by the linear render weight
+# Share of the fine-tuning points drawn by the linear render weight. On the sharpest real inputs
+# (chm_light_blue_rgb, ss440; converted to float16 with 2,000 steps; loss of bench PSNR against the
+# latent entry, default/Grace/Uffizi) 0.8 lost 2.76/1.21/2.05 and -1.87/0.86/0.38 dB, 0.5 lost
+# 7.18/1.38/2.46 and -3.22/4.77/0.61, the plain mapped objective 7.88/3.81/5.19 and
+# -2.27/4.35/2.41: benchmarks/convert_to_mainnet.py --only chm_light_blue_rgb,ss440 --dtype float16
+# --steps 2000 --objectives highlight,mapped --share 0.8 (and --share 0.5).
+HIGHLIGHT_SHARE = 0.8
 
 
 def dfr_dy(f) -> np.ndarray:
