@@ -13,7 +13,9 @@
    reference's maximum, over the sphere) with ``brdfz.edit.viewer.render_live`` of the same scene:
    the entry's network evaluated at every pixel for every light in numpy (``exact``), and the same
    network read through the page's feature grid (``grid``: what the page computes, in float64).
-3. Latent entries only, which representation looks closer to the entry's own decoder (the render of
+3. The grid's size: each entry's network through 32 x 16 x 8, 48 x 24 x 12 (the page's) and
+   64 x 32 x 16 feature grids against per-pixel evaluation, 128 x 128, 32 lights (numpy only).
+4. Latent entries only, which representation looks closer to the entry's own decoder (the render of
    its decoded values, as ``brdfz decode`` gives them) in the same scene at 64 x 64: the hyperNet's
    mainNet (what the page shows; exact and through the grid) against the decoder's own values on
    the same 48 x 24 x 12 feature grid (the "decoded table as a reduced texture" alternative), with
@@ -47,6 +49,8 @@ RGL_LATENT = ("cardboard_rgb", "satin_purple_rgb")
 RGL_MAINNET = "vch_golden_yellow_rgb"
 FINETUNE = "200"
 CHOICE_RESOLUTION = 64
+SWEEP_RESOLUTION = 128
+SWEEP = ((32, 16, 8), (48, 24, 12), (64, 32, 16))
 
 
 def brdfz(*args):
@@ -121,7 +125,7 @@ def main():
     from brdfz.bench.envmap import default_envmap
     from brdfz.bench.render import psnr
     from brdfz.edit.browser import ExplorerPage
-    from brdfz.edit.viewer import LIVE_GRID, LIVE_LIGHTS, LIVE_RESOLUTION, GridNet, entry_net, live_lights, render_live
+    from brdfz.edit.viewer import FINE_FACTOR, LIVE_GRID, LIVE_LIGHTS, LIVE_RESOLUTION, GridNet, entry_net, live_lights, render_live
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--name", required=True)
@@ -145,15 +149,24 @@ def main():
             inside = img[..., 3] > 0
             net = entry_net(e, arc)
             got = img[..., :3].astype(np.float64)
-            exact = render_live(net, lights, st["rotation"], LIVE_RESOLUTION)
-            grid = render_live(GridNet(net), lights, st["rotation"], LIVE_RESOLUTION)
+            shown = live_lights(default_envmap(), LIVE_LIGHTS * (FINE_FACTOR if st["drawn"]["lights"] == "fine" else 1))
+            exact = render_live(net, shown, st["rotation"], LIVE_RESOLUTION)
+            grid = render_live(GridNet(net), shown, st["rotation"], LIVE_RESOLUTION)
             rows.append({"entry": e.name, "kind": e.kind, "shown_by": net.source,
                          "psnr_vs_exact_db": round(psnr(exact, got, inside), 2),
                          "psnr_vs_grid_db": round(psnr(grid, got, inside), 2),
                          "grid_vs_exact_db": round(psnr(exact, grid, inside), 2),
-                         "frame_ms": st["drawn"]["ms"]})
+                         "lights": st["drawn"]["n_lights"], "frame_ms": st["drawn"]["ms"]})
             print(rows[-1], flush=True)
         errors = list(page.errors)
+    sweep = []
+    for e in arc.entries:
+        net = entry_net(e, arc)
+        ref = render_live(net, lights, None, SWEEP_RESOLUTION)
+        inside = np.any(ref != 0, axis=-1)
+        sweep.append({"entry": e.name, "psnr_db": {"x".join(map(str, g)): round(psnr(
+            ref, render_live(GridNet(net, g), lights, None, SWEEP_RESOLUTION), inside), 2) for g in SWEEP}})
+        print(sweep[-1], flush=True)
     choice = []
     for e in arc.entries:
         if e.kind != "latent":
@@ -171,7 +184,7 @@ def main():
     res = {"name": args.name, "cpu": cpu_model(), "command": "python benchmarks/explorer_live.py " + " ".join(sys.argv[1:]),
            "library": os.path.relpath(lib, REPO), "page": {"resolution": LIVE_RESOLUTION, "lights": LIVE_LIGHTS,
                                                            "grid": list(LIVE_GRID)},
-           "live_vs_python": rows, "console_errors": errors, "latent_representation": choice,
+           "live_vs_python": rows, "console_errors": errors, "grid_sweep": sweep, "latent_representation": choice,
            "page_bytes_per_entry": {"mainnet_float32_base64": 4 * (571 * 4) * 4 // 3,
                                     "decoded_grid_float16_base64": nu * nv * nw * 3 * 2 * 4 // 3},
            "loadavg_before": [round(x, 2) for x in load0], "loadavg_after": [round(x, 2) for x in os.getloadavg()]}
@@ -180,10 +193,13 @@ def main():
     L = [f"# The explorer's live view against Python ({args.name})", "",
          f"CPU: {res['cpu']}; load before/after {res['loadavg_before']} / {res['loadavg_after']}.", "",
          f"    {res['command']}", "",
-         "| entry | kind | shown by | live vs exact (dB) | live vs grid (dB) | grid vs exact (dB) | frame ms |",
-         "|---|---|---|---|---|---|---|"]
-    L += [f"| {r['entry']} | {r['kind']} | {r['shown_by']} | {r['psnr_vs_exact_db']} | {r['psnr_vs_grid_db']} | "
+         "| entry | kind | shown by | lights | live vs exact (dB) | live vs grid (dB) | grid vs exact (dB) | ms |",
+         "|---|---|---|---|---|---|---|---|"]
+    L += [f"| {r['entry']} | {r['kind']} | {r['shown_by']} | {r['lights']} | {r['psnr_vs_exact_db']} | {r['psnr_vs_grid_db']} | "
           f"{r['grid_vs_exact_db']} | {r['frame_ms']:.0f} |" for r in rows]
+    L += ["", f"Feature grid against per-pixel evaluation ({SWEEP_RESOLUTION} px, {LIVE_LIGHTS} lights), PSNR dB:", "",
+          "| entry | " + " | ".join(sweep[0]["psnr_db"]) + " |", "|---|" + "---|" * len(SWEEP)]
+    L += [f"| {r['entry']} | " + " | ".join(str(v) for v in r["psnr_db"].values()) + " |" for r in sweep]
     L += ["", f"Latent entries against their decoder ({CHOICE_RESOLUTION} px, same lights), PSNR dB:", "",
           "| entry | " + " | ".join(choice[0]["psnr_vs_decoder_db"]) + " |", "|---|" + "---|" * len(choice[0]["psnr_vs_decoder_db"])]
     L += [f"| {c['entry']} | " + " | ".join(str(v) for v in c["psnr_vs_decoder_db"].values()) + " |" for c in choice]

@@ -101,6 +101,7 @@ def browser_run(site: str, screenshot: str | None) -> dict:
         opened_s = time.perf_counter() - t0
         st = page.state()
         first = page.js("({script: brdfzLive.scriptStartMs, first: brdfzLive.firstFrameMs, log: brdfzLive.log.slice(),"
+                        " marks: brdfzLive.marks,"
                         " renderer: brdfzLive.gl.getParameter(brdfzLive.gl.RENDERER)})")
         settled_at = page.js("performance.now()")
         names = page.js("E.map(e => e.name)")
@@ -123,7 +124,7 @@ def browser_run(site: str, screenshot: str | None) -> dict:
             "first_frame_ms_since_navigation": round(first["first"], 1),
             "script_start_ms_since_navigation": round(first["script"], 1),
             "first_frame_ms_since_script_start": round(first["first"] - first["script"], 1),
-            "first_frames": first["log"], "first_full_frame_ms_since_navigation": round(settled_at, 1),
+            "first_frames": first["log"], "page_marks_ms_since_navigation": {k: round(v, 1) for k, v in first["marks"].items()}, "first_full_frame_ms_since_navigation": round(settled_at, 1),
             "opened": opened, "quick_frame_ms_median": sorted(quick)[len(quick) // 2] if quick else None,
             "full_frame_ms_median": sorted(full)[len(full) // 2] if full else None,
             "resolution": st["drawn"]["resolution"], "loadavg_before": [round(x, 2) for x in load0],
@@ -157,15 +158,37 @@ def main():
     ap.add_argument("--name", required=True)
     ap.add_argument("--screenshot", default=None, help="write a screenshot of the page here (docs/explorer.png)")
     ap.add_argument("-f", "--force", action="store_true")
+    ap.add_argument("--browser-only", action="store_true",
+                    help="keep NAME.json's library and explore results and the site; measure the page again")
     args = ap.parse_args()
     out = os.path.join(RESULTS, args.name + ".json")
     if os.path.exists(out) and not args.force:
         raise SystemExit(f"{out} exists (use -f)")
+    if args.browser_only:
+        with open(out) as f:
+            res = json.load(f)
+        site = os.path.join(CACHE, "site100")
+        from brdfz.edit.explore import page_html
+        import re
+        with open(os.path.join(site, "index.html"), encoding="utf-8") as f:
+            html = f.read()
+        data = json.loads(re.search(r'<script id="data" type="application/json">(.*?)</script>', html, re.S).group(1))
+        with open(os.path.join(site, "index.html"), "w", encoding="utf-8") as f:
+            f.write(page_html(data))  # the current page code around the same data
+        res["command"] = "python benchmarks/explorer_scale.py " + " ".join(sys.argv[1:])
+        res["browser"] = browser_run(site, args.screenshot)
+        with open(out, "w") as f:
+            json.dump(res, f, indent=1)
+        with open(os.path.join(RESULTS, args.name + ".md"), "w") as f:
+            f.write(markdown(res))
+        print(markdown(res))
+        return
     lib = os.path.join(CACHE, "lib100.brdfz")
     site = os.path.join(CACHE, "site100")
     res = {"name": args.name, "cpu": cpu_model(), "command": "python benchmarks/explorer_scale.py " + " ".join(sys.argv[1:]),
            "library": build_library(lib)}
     res["explore"] = explore_run(lib, site)
+    print(json.dumps(res["explore"]), flush=True)
     res["browser"] = browser_run(site, args.screenshot)
     os.makedirs(RESULTS, exist_ok=True)
     with open(out, "w") as f:

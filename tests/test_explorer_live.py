@@ -2,7 +2,7 @@
 Python renderer of the same scene (``brdfz.edit.viewer``).
 
 One page, one browser for the module (software WebGL is slow on a loaded machine); the live
-sphere is 96 x 96 under 16 lights here. Entries of each kind: latents of analytic tables (one with
+sphere is 96 x 96 under 16 lights here (then the 128-light cut added up in batches). Entries of each kind: latents of analytic tables (one with
 a gain/offset correction, so the page's post-step is exercised), an RGL latent (mean-cos form) and
 mainNet entries of an RGL file and of an analytic table (``brdfz encode --mode mainnet``).
 """
@@ -85,12 +85,15 @@ def nets(site):
     return {e.name: entry_net(e, lib) for e in lib.entries}
 
 
-def lights():
-    return live_lights(default_envmap(), 16)
+def lights(st=None):
+    """The light set the page last drew (the full frame's 16, or the fine set's 128 added up)."""
+    kind = st["drawn"]["lights"] if st else "environment"
+    return point_lights() if kind == "point" else live_lights(default_envmap(), 128 if kind == "fine" else 16)
 
 
-def compare(page, net, light_set, min_db=MIN_DB):
+def compare(page, net, light_set=None, min_db=MIN_DB):
     st = page.state()
+    light_set = light_set or lights(st)
     img = page.linear()
     assert np.all(img[..., 3][img[..., 3] > 0] == 1.0)
     ref = render_live(net, light_set, st["rotation"], img.shape[0])
@@ -111,6 +114,7 @@ def test_page_data_carries_every_kind(site):
         assert (e["kind"] == "latent") == ("live_psnr_db" in e) == ("x" in e)
     assert data["live"]["resolution"] == 96 and len(data["live"]["environment"]["directions"]) == 16
     assert len(data["live"]["quick"]["directions"]) == 4
+    assert data["live"]["fine"] == live_lights(default_envmap(), 128)  # dark regions of the cut are dropped
 
 
 def test_live_view_matches_the_python_render(page, site, nets):
@@ -121,19 +125,20 @@ def test_live_view_matches_the_python_render(page, site, nets):
         page.select(name)
         st = page.state()
         assert st["error"] is None and st["drawn"]["a"] == name and not st["drawn"]["quick"]
-        dbs[name], _ = compare(page, nets[name], lights())
+        assert st["drawn"]["lights"] == "fine" and st["drawn"]["n_lights"] == len(lights(st)["directions"]) > 16
+        dbs[name], _ = compare(page, nets[name])
     assert page.errors == []
     print("live view vs Python (dB):", {k: round(v, 1) for k, v in dbs.items()})
 
 
 def test_drag_rotates_the_lights(page, nets):
     page.select("ggx-blue-gloss")
-    _, before = compare(page, nets["ggx-blue-gloss"], lights())
+    _, before = compare(page, nets["ggx-blue-gloss"])
     page.drag(80, -30)
     st = page.state()
     assert st["drawn"]["yaw"] == pytest.approx(0.8, abs=0.02)
     assert st["drawn"]["pitch"] == pytest.approx(-0.3, abs=0.02)
-    _, after = compare(page, nets["ggx-blue-gloss"], lights())
+    _, after = compare(page, nets["ggx-blue-gloss"])
     inside = np.any(before != 0, axis=-1)
     assert psnr(before, after, inside) < 30  # the highlight moved (a match is above 45 dB)
     page.point_light()
@@ -148,13 +153,18 @@ def test_difference_and_split_views(page, nets):
     page.compare("ggx-red-corrected", view=3)
     st = page.state()
     assert st["drawn"]["view"] == 3 and st["drawn"]["b"] == "ggx-red-corrected"
+    assert st["drawn"]["lights"] == "environment"  # a difference is not added up in batches
     img = page.linear()
-    a = render_live(nets["lambert-white"], lights(), st["rotation"], img.shape[0])
-    b = render_live(nets["ggx-red-corrected"], lights(), st["rotation"], img.shape[0])
+    a = render_live(nets["lambert-white"], lights(st), st["rotation"], img.shape[0])
+    b = render_live(nets["ggx-red-corrected"], lights(st), st["rotation"], img.shape[0])
     inside = img[..., 3] > 0
     assert psnr(np.abs(a - b), img[..., :3].astype(np.float64), inside) >= MIN_DB
     page.compare("ggx-red-corrected", view=2)
+    st = page.state()
+    assert st["drawn"]["lights"] == "fine"
     img = page.linear()
+    a = render_live(nets["lambert-white"], lights(st), st["rotation"], img.shape[0])
+    b = render_live(nets["ggx-red-corrected"], lights(st), st["rotation"], img.shape[0])
     half = img.shape[1] // 2
     split = np.concatenate([a[:, :half], b[:, half:]], axis=1)
     assert psnr(split, img[..., :3].astype(np.float64), inside) >= MIN_DB

@@ -137,8 +137,15 @@ class ExplorerPage:
         action()
         self.page.wait_for_function(SETTLED.format(n=n))
 
-    def select(self, name: str):
-        self._settle(lambda: self.page.locator(f'[data-testid="entry"][data-name="{name}"]').click())
+    def select(self, name: str, on_map: bool = False):
+        """Open entry ``name`` from the page's entry picker (``on_map``: by clicking its sphere)."""
+        if on_map:
+            self._settle(lambda: self.page.locator(f'[data-testid="entry"][data-name="{name}"]').click())
+            return
+        index = self.js(f"E.findIndex(e => e.name === {json.dumps(name)})")
+        # as the picker does, also when the entry is open already (a change event re-renders it)
+        self._settle(lambda: self.js(f"(() => {{ const s = document.getElementById('open'); s.value = '{index}'; "
+                                     "s.dispatchEvent(new Event('change')); })()"))
 
     def compare(self, name: str | None, view: int | None = None):
         """Compare with entry ``name`` (None: none); ``view``: 0 this, 1 compared, 2 split, 3 difference."""

@@ -32,7 +32,7 @@ from .albedo import directional_albedo
 from .mix import blend
 from .neighbours import nearest
 from .render import THUMB_LIGHTS, THUMB_RESOLUTION, PointSphere, rendering_psnr, thumbnail_png
-from .viewer import LIVE_GRID, LIVE_LIGHTS, LIVE_RESOLUTION, entry_net, live_lights, packed_b64, point_lights
+from .viewer import FINE_FACTOR, LIVE_GRID, LIVE_LIGHTS, LIVE_RESOLUTION, entry_net, live_lights, packed_b64, point_lights
 
 MARKER = ".brdfz-explorer"
 STEP_RESOLUTION = 32
@@ -49,6 +49,7 @@ class ExploreSettings:
     step_resolution: int = STEP_RESOLUTION  # blend steps: smaller spheres (4,300 points each)
     live_lights: int = LIVE_LIGHTS  # median-cut lights of the live view (a power of two)
     live_resolution: int = LIVE_RESOLUTION
+    live_fine: bool = True  # then add up FINE_FACTOR times the lights while the page is idle
 
 
 def pca_2d(Z: np.ndarray):
@@ -188,6 +189,7 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
         items.append(item)
     live = {"resolution": settings.live_resolution, "environment": live_lights(envmap, settings.live_lights),
             "quick": live_lights(envmap, max(1, settings.live_lights // 4)), "grid": list(LIVE_GRID),
+            "fine": live_lights(envmap, min(1024, settings.live_lights * FINE_FACTOR)) if settings.live_fine else None,
             "point": point_lights(), "exposure": round(exposure, 6), "point_exposure": 1.0}
     data = {"library": os.path.basename(library), "model": space.name if space else "", "count": n,
             "pca_explained": [round(float(r), 4) for r in ratio], "steps_t": [round(t, 4) for t in steps_t],

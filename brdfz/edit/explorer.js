@@ -91,7 +91,7 @@ function lum(f) { return LUMA[0] * f[0] + LUMA[1] * f[1] + LUMA[2] * f[2]; }
 
 const live = {
   gl: null, error: null, yaw: 0, pitch: 0, mode: "environment", view: 0, stops: 0,
-  frames: 0, settled: 0, log: [], scriptStartMs: performance.now(), firstFrameMs: null, lastFrameMs: null, rotation: null, drawn: null, scale: 1,
+  frames: 0, settled: 0, log: [], marks: {}, scriptStartMs: performance.now(), firstFrameMs: null, lastFrameMs: null, rotation: null, drawn: null, scale: 1,
 };
 window.brdfzLive = live;
 
@@ -155,15 +155,23 @@ function initLive() {
   live.gridOf = [-1, -1];
   live.gridMs = [];
   live.gridFbo = gl.createFramebuffer();
-  live.tex = gl.createTexture();
-  gl.bindTexture(gl.TEXTURE_2D, live.tex);
-  gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, R, R, 0, gl.RGBA, gl.FLOAT, null);
-  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
-  gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
-  live.fbo = gl.createFramebuffer();
-  gl.bindFramebuffer(gl.FRAMEBUFFER, live.fbo);
-  gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, live.tex, 0);
-  if (gl.checkFramebufferStatus(gl.FRAMEBUFFER) !== gl.FRAMEBUFFER_COMPLETE) { live.error = "float target incomplete: no live view"; return; }
+  const target = () => {
+    const tex = gl.createTexture();
+    gl.bindTexture(gl.TEXTURE_2D, tex);
+    gl.texImage2D(gl.TEXTURE_2D, 0, gl.RGBA32F, R, R, 0, gl.RGBA, gl.FLOAT, null);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+    gl.texParameteri(gl.TEXTURE_2D, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+    const fbo = gl.createFramebuffer();
+    gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
+    gl.framebufferTexture2D(gl.FRAMEBUFFER, gl.COLOR_ATTACHMENT0, gl.TEXTURE_2D, tex, 0);
+    return [tex, fbo, gl.checkFramebufferStatus(gl.FRAMEBUFFER) === gl.FRAMEBUFFER_COMPLETE];
+  };
+  let ok1, ok2;
+  [live.tex, live.fbo, ok1] = target();
+  [live.fineTex, live.fineFbo, ok2] = target();
+  if (!ok1 || !ok2) { live.error = "float target incomplete: no live view"; return; }
+  live.blend = !!gl.getExtension("EXT_float_blend");  // adding the fine set's batches up
+  live.maxl = maxl;
   gl.bindFramebuffer(gl.FRAMEBUFFER, null);
   live.vao = gl.createVertexArray();
   live.gl = gl;
@@ -222,17 +230,32 @@ function rotationRows(yaw, pitch) {
 // A quick frame first (half the pixels per side, the median cut one level coarser: each of its
 // lights is the sum of 4 of the full set's), the full frame on the next animation frame, so a
 // selection or a drag shows at once and settles to the full render
-let livePending = false, liveQuick = false;
+// A quick frame first (half the pixels per side, the median cut one level coarser: each of its
+// lights is the sum of 4 of the full set's), then the full frame, then, where float blending is
+// there, the fine set (8 times the lights: a glossy highlight is no longer a few dots) added up
+// in batches on the following animation frames; any change starts again. The plots wait for
+// the quick frame: the sphere shows first.
+let livePending = false, liveQuick = false, plotsPending = false;
 function requestLive(quick) {
   if (!live.gl) return;
   liveQuick = quick === undefined ? true : quick;
+  live.fineJob = null;
   if (livePending) return;
   livePending = true;
   requestAnimationFrame(() => {
     livePending = false;
     drawLive(liveQuick);
+    if (plotsPending) setTimeout(drawPlots, 0);
     if (liveQuick && !live.drag) requestLive(false);
+    else if (!liveQuick) startFine();
   });
+}
+
+function drawPlots() {
+  if (!plotsPending) return;
+  plotsPending = false;
+  drawPolar(); drawSlice();
+  live.marks.plots = performance.now();
 }
 
 function postOf(i) {
@@ -240,24 +263,17 @@ function postOf(i) {
   return [P[o], P[o + 1], P[o + 2], P[o + 3]];
 }
 
-function drawLive(quick) {
-  const gl = live.gl;
-  if (!gl || selected < 0) return;
+function liveEntries() {
   const view = compare >= 0 ? live.view : 0;
-  const a = selected, b = compare >= 0 ? compare : selected;
-  if (!NETS[a] || !NETS[b]) { $("livenote").textContent = "no live view for this entry (network too large for the page's shader)"; return; }
-  const t0 = performance.now();
-  ensureGrid(0, a);
-  if (view > 0) ensureGrid(1, b);
-  const set = live.mode === "point" ? "point" : (quick ? "quick" : "environment");
-  const lights = LIVE[set];
-  const rows = rotationRows(live.yaw, live.pitch);
-  live.rotation = rows;
-  const R = quick ? LIVE.resolution / 2 : LIVE.resolution, [NU, NV, NW] = LIVE.grid;
-  const P = live.prog;
+  return [view, selected, compare >= 0 ? compare : selected];
+}
+
+// one pass of the sphere shader into ``fbo`` at R x R with lights [first, first + count) of ``lights``
+function spherePass(fbo, R, lights, first, count) {
+  const gl = live.gl, [view, a, b] = liveEntries(), [NU, NV, NW] = LIVE.grid, P = live.prog;
   gl.useProgram(P);
   gl.bindVertexArray(live.vao);
-  gl.bindFramebuffer(gl.FRAMEBUFFER, live.fbo);
+  gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
   gl.viewport(0, 0, R, R);
   const u = name => gl.getUniformLocation(P, name);
   gl.activeTexture(gl.TEXTURE0); gl.bindTexture(gl.TEXTURE_3D, live.grids[0]);
@@ -268,17 +284,19 @@ function drawLive(quick) {
   gl.uniform4fv(u("uPostB"), postOf(b));
   gl.uniform3f(u("uSize"), NU, NV, NW);
   gl.uniform1i(u("uView"), view);
-  gl.uniform1i(u("uNumLights"), lights.directions.length);
-  const maxl = Math.max(1, LIVE.environment.directions.length, LIVE.quick.directions.length, LIVE.point.directions.length);
-  const dirs = new Float32Array(4 * maxl), irr = new Float32Array(4 * maxl);
-  lights.directions.forEach((d, i) => { dirs.set(d, 4 * i); irr.set(lights.irradiance[i], 4 * i); });
+  gl.uniform1i(u("uNumLights"), count);
+  const dirs = new Float32Array(4 * live.maxl), irr = new Float32Array(4 * live.maxl);
+  for (let i = 0; i < count; i++) { dirs.set(lights.directions[first + i], 4 * i); irr.set(lights.irradiance[first + i], 4 * i); }
   gl.uniform4fv(u("uDir"), dirs);
   gl.uniform4fv(u("uIrr"), irr);
   // uniformMatrix3fv takes columns: the transpose of the rows
-  gl.uniformMatrix3fv(u("uRot"), false, [0, 1, 2].flatMap(j => rows.map(r => r[j])));
+  gl.uniformMatrix3fv(u("uRot"), false, [0, 1, 2].flatMap(j => live.rotation.map(r => r[j])));
   gl.uniform1f(u("uRes"), R);
   gl.drawArrays(gl.TRIANGLES, 0, 3);
-  live.scale = R / LIVE.resolution;
+}
+
+function finish(t0, set, n, R, quick) {
+  const gl = live.gl, [view, a, b] = liveEntries();
   toneLive();
   const px = new Uint8Array(4);
   gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);  // waits for the frame
@@ -286,12 +304,62 @@ function drawLive(quick) {
   live.frames += 1;
   live.lastFrameMs = ms;
   if (live.firstFrameMs === null) live.firstFrameMs = performance.now();
-  live.drawn = { a: E[a].name, b: E[b].name, view, mode: live.mode, lights: set, n_lights: lights.directions.length,
+  live.drawn = { a: E[a].name, b: E[b].name, view, mode: live.mode, lights: set, n_lights: n,
                  resolution: R, quick: !!quick, yaw: live.yaw, pitch: live.pitch, ms };
-  live.log.push({ entry: E[a].name, quick: !!quick, ms: Math.round(ms * 10) / 10, grids: live.gridMs.length });
-  if (!quick) live.settled += 1;
-  $("livenote").textContent = `last frame ${ms.toFixed(0)} ms: ${lights.directions.length} light${lights.directions.length > 1 ? "s" : ""}, ` +
+  live.log.push({ entry: E[a].name, lights: set, quick: !!quick, ms: Math.round(ms * 10) / 10, grids: live.gridMs.length });
+  const [NU, NV, NW] = LIVE.grid;
+  $("livenote").textContent = `last frame ${ms.toFixed(0)} ms: ${n} light${n > 1 ? "s" : ""}, ` +
     `${R}x${R} pixels${quick ? " (quick frame)" : ""}; grid ${NU}x${NV}x${NW} ${live.gridFormat}`;
+}
+
+function drawLive(quick) {
+  const gl = live.gl;
+  if (!gl || selected < 0) return;
+  const [view, a, b] = liveEntries();
+  if (!NETS[a] || !NETS[b]) { $("livenote").textContent = "no live view for this entry (network too large for the page's shader)"; return; }
+  const t0 = performance.now();
+  ensureGrid(0, a);
+  if (view > 0) ensureGrid(1, b);
+  const set = live.mode === "point" ? "point" : (quick ? "quick" : "environment");
+  const lights = LIVE[set];
+  live.rotation = rotationRows(live.yaw, live.pitch);
+  const R = quick ? LIVE.resolution / 2 : LIVE.resolution;
+  gl.disable(gl.BLEND);
+  spherePass(live.fbo, R, lights, 0, lights.directions.length);
+  live.shown = "main";
+  live.scale = R / LIVE.resolution;
+  finish(t0, set, lights.directions.length, R, quick);
+  if (!quick && !fineApplies()) live.settled += 1;
+}
+
+function fineApplies() {
+  return live.blend && LIVE.fine && live.mode !== "point" && liveEntries()[0] !== 3 && !live.drag;
+}
+
+function startFine() {
+  if (!fineApplies()) return;
+  const job = { k: 0, t0: performance.now() };
+  live.fineJob = job;
+  const step = () => {
+    if (live.fineJob !== job) return;
+    const gl = live.gl, lights = LIVE.fine, n = lights.directions.length, batch = live.maxl;
+    if (job.k === 0) gl.disable(gl.BLEND);
+    else {
+      gl.enable(gl.BLEND);
+      gl.blendEquation(gl.FUNC_ADD);
+      gl.blendFuncSeparate(gl.ONE, gl.ONE, gl.ZERO, gl.ONE);  // radiance adds up, coverage stays 1
+    }
+    spherePass(live.fineFbo, LIVE.resolution, lights, job.k, Math.min(batch, n - job.k));
+    gl.disable(gl.BLEND);
+    job.k += batch;
+    if (job.k < n) { requestAnimationFrame(step); return; }
+    live.fineJob = null;
+    live.shown = "fine";
+    live.scale = 1;
+    finish(job.t0, "fine", n, LIVE.resolution, false);
+    live.settled += 1;
+  };
+  requestAnimationFrame(step);
 }
 
 function toneLive() {
@@ -300,7 +368,7 @@ function toneLive() {
   gl.viewport(0, 0, LIVE.resolution, LIVE.resolution);
   gl.useProgram(live.tone);
   gl.activeTexture(gl.TEXTURE0);
-  gl.bindTexture(gl.TEXTURE_2D, live.tex);
+  gl.bindTexture(gl.TEXTURE_2D, live.shown === "fine" ? live.fineTex : live.tex);
   gl.uniform1i(gl.getUniformLocation(live.tone, "uLinear"), 0);
   gl.uniform1f(gl.getUniformLocation(live.tone, "uExposure"), exposure());
   gl.uniform1f(gl.getUniformLocation(live.tone, "uScale"), live.scale);
@@ -315,7 +383,7 @@ function exposure() {
 // the float target as base64 little-endian float32 RGBA, rows bottom-up (the test reads it)
 live.readLinear = function () {
   const gl = live.gl, R = live.drawn.resolution;
-  gl.bindFramebuffer(gl.FRAMEBUFFER, live.fbo);
+  gl.bindFramebuffer(gl.FRAMEBUFFER, live.shown === "fine" ? live.fineFbo : live.fbo);
   const out = new Float32Array(R * R * 4);
   gl.readPixels(0, 0, R, R, gl.RGBA, gl.FLOAT, out);
   gl.bindFramebuffer(gl.FRAMEBUFFER, null);
@@ -452,7 +520,10 @@ function drawSlice() {
   }
 }
 
-function redrawAll() { requestLive(); drawPolar(); drawSlice(); }
+function redrawAll() {
+  plotsPending = true;
+  if (live.gl && selected >= 0 && NETS[selected]) requestLive(); else drawPlots();
+}
 
 // --- the map, the neighbours, the blend ----------------------------------------------------------
 
@@ -511,8 +582,10 @@ function drawMap() {
   $("striplabel").style.display = others.length ? "" : "none";
   const bar = $("legendbar").getContext("2d");
   for (let k = 0; k < 200; k++) { bar.fillStyle = energyColour(k / 199); bar.fillRect(k, 0, 1, 10); }
-  const sel = $("compare");
-  E.forEach((e, i) => { const o = document.createElement("option"); o.value = i; o.textContent = e.name; sel.appendChild(o); });
+  // the entry pickers: a crowded map hides spheres under others
+  for (const sel of [$("compare"), $("open")]) {
+    E.forEach((e, i) => { const o = document.createElement("option"); o.value = i; o.textContent = e.name; sel.appendChild(o); });
+  }
 }
 
 function pairSteps(a, b) {
@@ -531,6 +604,7 @@ function select(i) {
     g.classList.toggle("neighbour", e.neighbours.some(n => n.index === k));
   });
   $("selected-name").textContent = e.name;
+  $("open").value = String(i);
   const warn = e.albedo_max > 1 ? ' <span class="warn">(&gt; 1: reflects more than it receives)</span>' : "";
   const fid = e.live_psnr_db === undefined ? "" :
     `<br>live view vs the decoded entry: <b>${fmt(e.live_psnr_db, 1)} dB</b> <span class="help" title="PSNR of the thumbnail sphere rendered with the network the live view and the plots use (the hyperNet's mainNet for this latent) against the same sphere rendered with the entry's own decoder (what brdfz decode gives): ${DATA.render.resolution}x${DATA.render.resolution}, ${DATA.render.lights} median-cut lights of the ${DATA.render.envmap} environment, linear HDR, peak = the decoder image's maximum.">?</span>`;
@@ -600,13 +674,14 @@ function showStep() {
 
 $("slider").addEventListener("input", showStep);
 $("compare").addEventListener("change", ev => setCompare(Number(ev.target.value)));
+$("open").addEventListener("change", ev => select(Number(ev.target.value)));
 $("thetai").addEventListener("input", drawPolar);
 $("polarlog").addEventListener("change", drawPolar);
 $("phid").addEventListener("input", drawSlice);
 $("exposure").addEventListener("input", ev => {
   live.stops = Number(ev.target.value);
   $("exposurelabel").textContent = `${live.stops >= 0 ? "+" : ""}${live.stops.toFixed(1)} stops`;
-  if (live.gl && live.drawn) toneLive();
+  if (live.gl && live.drawn && !live.fineJob) toneLive();
 });
 document.querySelectorAll("input[name=mode]").forEach(r => r.addEventListener("change", ev => {
   live.mode = ev.target.value; requestLive();
@@ -623,6 +698,9 @@ $("subtitle").textContent =
   (DATA.skipped && DATA.skipped.length ? `; ${DATA.skipped.length} entries not shown (${DATA.skipped.map(s => s.why).filter((w, k, a) => a.indexOf(w) === k).join("; ")})` : "");
 $("envinfo").textContent = `${LIVE.environment.directions.length} median-cut lights of the ${DATA.render.envmap} environment`;
 drawMap();
+live.marks.map = performance.now();
 try { initLive(); } catch (err) { live.error = String(err.message || err); }
+live.marks.init = performance.now();
 if (live.error) $("livenote").textContent = live.error;
 if (E.length) select(DATA.initial || 0);
+live.marks.selected = performance.now();

@@ -30,7 +30,8 @@ from ..archive.mainnet import HALF_PI, mainnet_eval, mainnet_features, unmap_out
 from ..geometry import dirs_to_rusinkiewicz
 
 LIVE_RESOLUTION = 256  # canvas pixels of the live sphere
-LIVE_LIGHTS = 32  # median-cut lights of the environment in the live view
+LIVE_LIGHTS = 32  # median-cut lights of the environment in the live view's full frame
+FINE_FACTOR = 8  # the page then adds up this many times the lights (256) in batches while idle
 # The page evaluates each mainNet once on this grid of its input features (sqrt(theta_h/(pi/2)),
 # theta_d/(pi/2), phi_d/pi periodic) and interpolates it: per-pixel network evaluation runs at about
 # 1e5 points/s in software WebGL, too slow for a live 256x256 sphere under 32 lights (1.6M points).
