@@ -37,6 +37,12 @@ class EncodeSettings:
     seed: int = 0
     mainnet_dtype: str = DEFAULT_MAINNET_DTYPE
     finetune_steps: int = 1000
+    # The size knob (brdfz.levels, docs/size-knob.md): a named level, the best level within a byte
+    # budget, and/or the smallest level whose CHECK renders reach a PSNR. None: mode/dtype as above.
+    level: str | None = None
+    max_bytes: int | None = None
+    target_psnr: float | None = None
+    level_steps: int | None = None  # fine-tuning steps of mainNet levels (None: each level's own)
 
     @property
     def iterations(self) -> int:
@@ -68,7 +74,17 @@ class EncodeSettings:
             d["fraction"] = self.fraction
         if self.mode == "mainnet":
             d.update(mainnet_dtype=self.mainnet_dtype, finetune_steps=self.finetune_steps)
+        for k in LEVEL_FIELDS:
+            if getattr(self, k) is not None:
+                d[k] = getattr(self, k)
         return d
+
+    @property
+    def uses_levels(self) -> bool:
+        return self.level is not None or self.max_bytes is not None or self.target_psnr is not None
+
+
+LEVEL_FIELDS = ("level", "max_bytes", "target_psnr", "level_steps")
 
 
 @dataclass
@@ -79,6 +95,9 @@ class EncodeResult:
     # latent mode: mean PSNR under the CHECK environments of each candidate, and the one stored.
     candidates: dict = field(default_factory=dict)
     choice: str = "encoder"
+    # the size knob: the level stored and the CHECK score of each level encoded on the way
+    level: str | None = None
+    level_scores: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -144,6 +163,10 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         obs = obs.subset(ok) if obs.interpolant is None else obs
     if len(obs) == 0:
         raise BrdfzError("no valid observations to encode", source_file or None)
+    if settings.uses_levels:
+        from .levels import encode_by_level
+
+        return encode_by_level(obs, runtime, settings, source_file, name)
     mean_cos_input = runtime.uses_mean_cos(obs)
     t0 = time.perf_counter()
     mu, logvar = runtime.encode(obs, seed=settings.seed)

@@ -62,4 +62,6 @@ def encode_job(job: EncodeJob) -> dict:
            "worker_seconds": round(time.perf_counter() - t0, 4)}
     if res.candidates:
         row.update(kept=res.choice, check_psnr=res.candidates)
+    if res.level:  # the size knob: the level stored, and the CHECK score of each level tried
+        row.update(level=res.level, level_check_psnr=res.level_scores)
     return {"entry": entry, "row": row}

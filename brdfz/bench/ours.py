@@ -84,3 +84,31 @@ class Mainnet(_Ours):
 
 register_method("brdfz-latent", Latent, description=Latent.description)
 register_method("brdfz-mainnet", Mainnet, description=Mainnet.description)
+
+
+class Level(_Ours):
+    """One level of ``brdfz encode --level`` (``brdfz.levels``): the size knob's points in the bench."""
+
+    description = "brdfz encode --level NAME (tiny = the latent entry; others standalone mainNets)"
+
+    def __init__(self, ctx, name):
+        from ..levels import get_level
+
+        self.level = get_level(name.rsplit("-", 1)[1])
+        self.mode = self.level.kind
+        self.name = name
+        super().__init__(ctx)
+
+    def encode_settings(self):
+        from ..codec import EncodeSettings
+
+        return EncodeSettings(level=self.level.name)
+
+
+def _level_factory(ctx, name):
+    return Level(ctx, name)
+
+
+register_method("brdfz-level", _level_factory, description=Level.description, default=False,
+                pattern=r"brdfz-level-(tiny|small|default|large|max)",
+                expand=lambda ctx: [f"brdfz-level-{n}" for n in ("tiny", "small", "default", "large", "max")])

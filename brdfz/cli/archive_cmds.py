@@ -45,6 +45,12 @@ def entry_info(arc, e, size: int) -> dict:
                  used_by=[z.name for z in arc.latents() if z.matches_model(e.sha256)])
     else:
         d.update(kind_code=e.kind_code, optional=True, body_bytes=len(e.body))
+    if isinstance(e, (LatentEntry, MainnetEntry)):
+        from ..levels import level_of_entry
+
+        errors = e.metadata.get("errors") if isinstance(e.metadata, dict) else None
+        check = errors.get("check_psnr") if isinstance(errors, dict) else None
+        d.update(level=level_of_entry(e), check_psnr=check if isinstance(check, (int, float)) else None)
     return d
 
 
@@ -111,6 +117,9 @@ def info_cmd(file, as_json):
             click.echo(f"    used by:   {', '.join(d['used_by']) or '(no latent entry)'}")
         else:
             click.echo(f"    body:      {d['body_bytes']:,} bytes")
+        if d.get("level") or d.get("check_psnr") is not None:
+            check = "" if d.get("check_psnr") is None else f"CHECK renders {d['check_psnr']:.2f} dB"
+            click.echo(f"    level:     {d.get('level') or '(not a ladder level)'}" + (f" ({check})" if check else ""))
         if "albedo_max" in d:
             click.echo(f"    energy:    {energy_line(d)}")
         if d["metadata"]:

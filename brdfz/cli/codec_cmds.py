@@ -44,6 +44,17 @@ def _default_output(path: str, new_ext: str) -> str:
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
               help="mainnet: fine-tuning steps on the observations.")
+@click.option("--level", type=click.Choice(["tiny", "small", "default", "large", "max"]), default=None,
+              help="Size knob (docs/size-knob.md): tiny = the latent entry (~80 B + shared decoder), "
+                   "small / default / large / max = standalone mainNets of about 0.95 / 2.5 / 8.5 / 16 KB "
+                   "fitted with a highlight-keeping objective. Without --level, --max-bytes or --target-psnr: "
+                   "--mode decides (latent by default).")
+@click.option("--max-bytes", type=click.IntRange(1), default=None,
+              help="The best (largest) level whose one-entry file fits N bytes.")
+@click.option("--target-psnr", type=float, default=None, metavar="DB",
+              help="The smallest level whose CHECK renders (the encoder's own estimate, small spheres under "
+                   "generated environments) reach DB; the best one when none does. With --max-bytes: "
+                   "among the levels that fit.")
 @click.option("--latent-dtype", type=click.Choice(["float16", "float32"]), default=DEFAULT_LATENT_DTYPE,
               show_default=True, help="latent: storage of z (archive format 2.0).")
 @click.option("--metadata", "metadata_mode", type=click.Choice(["compact", "full"]), default=DEFAULT_METADATA,
@@ -71,7 +82,7 @@ def _default_output(path: str, new_ext: str) -> str:
 @json_option
 def encode(inputs, output, mode, refine, iterations, refine_objective, correction, mainnet_dtype, finetune_steps, fraction, entry_name,
            embed_model, model_path, seed, keep, remove_input, update, jobs, wait, force, quiet, verbose, as_json,
-           latent_dtype, metadata_mode):
+           latent_dtype, metadata_mode, level, max_bytes, target_psnr):
     """Encode MERL .binary / RGL .bsdf files ('-' = stdin) into .brdfz archives.
 
     A failing input is reported (its name and the reason) and the others are still encoded and
@@ -82,7 +93,7 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
     from ..batch.encode_job import EncodeJob, encode_job, runtime_for_job
     from ..batch.library_batch import LibraryBatch
     from ..batch.workers import resolve_jobs, run_tasks
-    from ..codec import EncodeSettings
+    from ..codec import LEVEL_FIELDS, EncodeSettings
     from ..errors import BrdfzError
     from ..fileio import read_input
     from ..runtime.embedded import embedded_metadata
@@ -104,6 +115,14 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
         raise click.UsageError("standard input can be read only once")
     if correction and mode != "latent":
         raise click.UsageError("--correction is for latent entries (--mode latent)")
+    knob = level is not None or max_bytes is not None or target_psnr is not None
+    if knob and mode != "latent":
+        raise click.UsageError("--level/--max-bytes/--target-psnr choose the representation: drop --mode")
+    if level is not None and (max_bytes is not None or target_psnr is not None):
+        raise click.UsageError("--level names one level; --max-bytes/--target-psnr choose one: pick either")
+    # a level's own fine-tuning steps unless --finetune-steps is given
+    level_steps = (finetune_steps if knob and click.get_current_context().get_parameter_source("finetune_steps")
+                   != click.core.ParameterSource.DEFAULT else None)
     names = [entry_name or ("stdin" if p == "-" else os.path.splitext(os.path.basename(p))[0]) for p in inputs]
     if output is not None:
         twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
@@ -114,8 +133,10 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
     correction = (mode == "latent") if correction is None else correction
     settings = EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations,
                               refine_objective=refine_objective, correction=correction, fraction=fraction,
-                              seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps)
-    fields = dict(settings.__dict__)
+                              seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps,
+                              level=level, max_bytes=max_bytes, target_psnr=target_psnr, level_steps=level_steps)
+    # unset size-knob fields stay out, so that entries encoded without them keep their digests
+    fields = {k: v for k, v in settings.__dict__.items() if not (k in LEVEL_FIELDS and v is None)}
     per_input = output is None
     outputs = [_default_output(p, ".brdfz") for p in inputs] if per_input else [output] * len(inputs)
     if not update and not force:
@@ -214,7 +235,12 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
             extra = f"  {r['seconds']}" if verbose else ""
             if verbose and "kept" in r:
                 extra += f"  kept {r['kept']} (check renders, dB: {r['check_psnr']})"
-            click.echo(f"{r['input']} -> {r['output']} ({r['entry']}, {size} bytes){extra}", err=True)
+            if "level" in r:
+                extra = f", level {r['level']}, check {r['level_check_psnr'][r['level']]} dB" + extra
+                if verbose:
+                    extra += f"  (levels tried, check dB: {r['level_check_psnr']})"
+            click.echo(f"{r['input']} -> {r['output']} ({r['entry']}, {size} bytes{extra})" if "level" in r
+                       else f"{r['input']} -> {r['output']} ({r['entry']}, {size} bytes){extra}", err=True)
     if failures and len(inputs) > 1:
         written = len(inputs) - len(failures) - len(skipped)
         raise BrdfzError(f"{len(failures)} of {len(inputs)} inputs failed ({written} encoded"

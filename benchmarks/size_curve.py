@@ -1,0 +1,250 @@
+"""Rendering PSNR against bytes per entry: brdfz's levels (``brdfz encode --level``), PCA at several
+k, NPF, the released encoder's latent and the shipped mainnet default, per set and environment.
+
+Per input (NBRDF tables by name from --nbrdf-dir, RGL files by name from the shared data): its
+bench reference table (benchmarks/PROTOCOL.md: 128 x 128 sphere, 512 median-cut lights, default /
+Grace / Uffizi) and, for each level, the entry ``brdfz encode --level`` makes (``brdfz.levels``:
+bytes = the one-entry file with compact metadata; PSNR of its decoded table), with the level's
+CHECK score and encode time. PCA (Nielsen et al. 2015, ``brdfz.bench.pca``) at each --pca-k: its
+basis fitted on the NBRDF tables *not* evaluated here (3k float32 per BRDF; the basis, (k + 2) x
+1,096,216 float32, is shared data). The other baselines come from the shipped results files when
+--reuse-results is given (the released encoder's latent, NPF's 3,264 bytes and the mixed8 mainnet
+of ``brdfz encode --mode mainnet``, each measured there by the same protocol), else they are left
+out. Writes the rows and per-set means as JSON and the curves as SVG (no matplotlib needed).
+
+    python benchmarks/size_curve.py --nbrdf aluminium,gray-plastic --rgl chm_light_blue_rgb \\
+        --reuse-results --json benchmarks/results/size-curve.json --svg benchmarks/results/size-curve.svg
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+RESULTS = os.path.join(HERE, "results")
+ENVS = ("default", "grace", "uffizi")
+
+
+def _scenes():
+    from brdfz.bench.envmap import report_envmaps
+    from brdfz.bench.render import LitSphere
+
+    return [LitSphere(env, 128, 512) for env in report_envmaps()]
+
+
+def material_row(job):
+    """One input: every level's bytes, PSNRs, CHECK score and seconds, and PCA's PSNRs."""
+    set_name, name, path, levels, pca_path, ks = job
+    from brdfz.bench.render import ReferenceScorer
+    from brdfz.bench.runner import Material
+    from brdfz.codec import EncodeSettings, decode_entry
+    from brdfz.formats import load_observations
+    from brdfz.levels import encode_level, entry_bytes, get_level, observations_table
+    from brdfz.runtime.model import NPRuntime
+
+    ref = Material(name, "rgl" if set_name == "rgl" else "merl", path).load()
+    scorer = ReferenceScorer(ref, _scenes())
+    obs = load_observations(path)
+    rt = NPRuntime()
+    row = {"name": name, "set": set_name, "levels": {}, "pca": {}}
+    for lvn in levels:
+        lv = get_level(lvn)
+        t, c = time.perf_counter(), time.process_time()
+        entry, check, _ = encode_level(obs, lv, rt, EncodeSettings(level=lvn), path, name)
+        row["levels"][lvn] = {"bytes": entry_bytes(entry), "psnr": scorer.psnrs(decode_entry(entry, runtime=rt)),
+                              "check_psnr": round(check, 2), "wall_s": round(time.perf_counter() - t, 1),
+                              "cpu_s": round(time.process_time() - c, 1)}
+        print(f"{name} {lvn}: {row['levels'][lvn]}", file=sys.stderr, flush=True)
+    if pca_path:
+        from brdfz.bench.pca import PcaBasis
+
+        basis = PcaBasis.load(pca_path)
+        for k in ks:
+            coeffs = basis.project(ref, k)
+            row["pca"][str(k)] = {"bytes": 12 * k, "shared_bytes": basis.shared_bytes(k),
+                                  "psnr": scorer.psnrs(basis.reconstruct(coeffs, name))}
+    return row
+
+
+def fit_pca(nbrdf_dir, exclude, kmax, path):
+    from brdfz.bench.pca import fit_basis
+    from brdfz.formats.merl import read_merl
+
+    names = sorted(os.path.splitext(f)[0] for f in os.listdir(nbrdf_dir) if f.endswith(".binary"))
+    train = [n for n in names if n not in exclude]
+    tables = (read_merl(os.path.join(nbrdf_dir, n + ".binary")) for n in train)
+    basis = fit_basis(tables, train, kmax=kmax, n_tables=len(train))
+    basis.save(path)
+    return train
+
+
+def reused(rows):
+    """Per input: the released encoder's latent, NPF and the shipped mixed8 mainnet from the results
+    files of docs/results.md (same protocol, same code)."""
+    lat = {}
+    for f in ("2026-12-16-latent-released.json", "2026-12-16-latent-released-rgl.json"):
+        with open(os.path.join(RESULTS, f)) as fh:
+            lat.update({r["name"]: r for r in json.load(fh)["rows"]})
+    with open(os.path.join(RESULTS, "2026-12-16b-mainnet-quantization-mixed8.json")) as fh:
+        mn = {r["material"]: r for r in json.load(fh)["results"] if r["method"] == "mainnet-mixed8"}
+    for r in rows:
+        base = {}
+        if r["name"] in lat:
+            base["released-latent"] = {"bytes": 28, "shared_bytes": 3232012, "psnr": lat[r["name"]]["psnr"]["encoder"]}
+            base["npf"] = {"bytes": 3264, "psnr": lat[r["name"]]["psnr"]["npf"]}
+        if r["name"] in mn:
+            base["mainnet-shipped"] = {"bytes": mn[r["name"]]["bytes"], "psnr": [mn[r["name"]]["psnr"][e] for e in ENVS]}
+        r["baselines"] = base
+    return rows
+
+
+def series(rows):
+    """Per set: {series name: [(label, mean bytes, [mean PSNR per env], shared bytes)]}."""
+    out = {}
+    for s in sorted({r["set"] for r in rows}):
+        sel = [r for r in rows if r["set"] == s]
+        d = {}
+
+        def mean_point(label, items):
+            items = [i for i in items if i is not None]
+            if len(items) != len(sel):
+                return None
+            return {"label": label, "bytes": float(np.mean([i["bytes"] for i in items])),
+                    "psnr": np.round(np.mean([i["psnr"] for i in items], axis=0), 3).tolist(),
+                    "shared_bytes": items[0].get("shared_bytes", 0)}
+
+        levels = [lv for lv in sel[0]["levels"]]
+        d["brdfz levels"] = [p for p in (mean_point(lv, [r["levels"].get(lv) for r in sel]) for lv in levels) if p]
+        ks = list(sel[0]["pca"])
+        d["PCA"] = [p for p in (mean_point(f"k={k}", [r["pca"].get(k) for r in sel]) for k in ks) if p]
+        for b in ("released-latent", "npf", "mainnet-shipped"):
+            p = mean_point(b, [r.get("baselines", {}).get(b) for r in sel])
+            if p:
+                d[b] = [p]
+        out[s] = {"inputs": [r["name"] for r in sel], "series": d}
+    return out
+
+
+COLORS = {"brdfz levels": "#d62728", "PCA": "#1f77b4", "released-latent": "#2ca02c", "npf": "#9467bd",
+          "mainnet-shipped": "#ff7f0e"}
+
+
+def svg(curves, path):
+    """Panels set x environment, x = bytes per entry (log), y = mean rendering PSNR."""
+    sets = list(curves)
+    pw, ph, ml, mt = 330, 240, 50, 30
+    W, H = ml + 3 * (pw + 20), mt + len(sets) * (ph + 60) + 90
+    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11">',
+             f'<rect width="{W}" height="{H}" fill="white"/>']
+    x0, x1 = math.log10(10), math.log10(30000)
+    for si, s in enumerate(sets):
+        ser = curves[s]["series"]
+        ys = [v for pts in ser.values() for p in pts for v in p["psnr"]]
+        lo, hi = math.floor(min(ys) / 5) * 5, math.ceil(max(ys) / 5) * 5
+        for ei, env in enumerate(ENVS):
+            ox, oy = ml + ei * (pw + 20), mt + si * (ph + 60)
+            parts.append(f'<rect x="{ox}" y="{oy}" width="{pw}" height="{ph}" fill="none" stroke="#888"/>')
+            parts.append(f'<text x="{ox + pw / 2}" y="{oy - 8}" text-anchor="middle">{s} ({len(curves[s]["inputs"])} inputs), {env}</text>')
+
+            def X(b):
+                return ox + (math.log10(max(b, 10)) - x0) / (x1 - x0) * pw
+
+            def Y(v):
+                return oy + ph - (v - lo) / (hi - lo) * ph
+
+            for b in (10, 100, 1000, 10000):
+                parts.append(f'<line x1="{X(b):.1f}" y1="{oy}" x2="{X(b):.1f}" y2="{oy + ph}" stroke="#eee"/>')
+                parts.append(f'<text x="{X(b):.1f}" y="{oy + ph + 14}" text-anchor="middle">{b:g} B</text>')
+            for v in range(int(lo), int(hi) + 1, 5):
+                parts.append(f'<line x1="{ox}" y1="{Y(v):.1f}" x2="{ox + pw}" y2="{Y(v):.1f}" stroke="#eee"/>')
+                parts.append(f'<text x="{ox - 4}" y="{Y(v) + 4:.1f}" text-anchor="end">{v}</text>')
+            for name, pts in ser.items():
+                c = COLORS.get(name, "#333")
+                xy = [(X(p["bytes"]), Y(p["psnr"][ei])) for p in pts]
+                if len(xy) > 1:
+                    parts.append('<polyline fill="none" stroke="%s" stroke-width="1.5" points="%s"/>'
+                                 % (c, " ".join(f"{a:.1f},{b:.1f}" for a, b in xy)))
+                for (a, b), p in zip(xy, pts):
+                    parts.append(f'<circle cx="{a:.1f}" cy="{b:.1f}" r="3" fill="{c}"><title>{name} {p["label"]}: '
+                                 f'{p["bytes"]:.0f} B, {p["psnr"][ei]} dB</title></circle>')
+                    if name == "brdfz levels":
+                        parts.append(f'<text x="{a + 4:.1f}" y="{b - 4:.1f}" fill="{c}" font-size="9">{p["label"]}</text>')
+    ly = H - 75
+    legend = [("brdfz levels", "brdfz encode --level (tiny: latent + 3.2 MB shared decoder; others standalone)"),
+              ("PCA", "PCA k = 1.. (12k B per BRDF + (k+2) x 4.4 MB shared basis)"),
+              ("released-latent", "released encoder's latent (28 B + 3.2 MB shared decoder)"),
+              ("npf", "NPF (3,264 B, no shared data)"), ("mainnet-shipped", "brdfz encode --mode mainnet (mixed8)")]
+    for i, (k, text) in enumerate(legend):
+        parts.append(f'<circle cx="{ml + 6}" cy="{ly + 13 * i - 4}" r="4" fill="{COLORS[k]}"/>'
+                     f'<text x="{ml + 16}" y="{ly + 13 * i}">{text}</text>')
+    parts.append(f'<text x="{ml}" y="{H - 8}">x: bytes per entry (log); y: mean rendering PSNR (dB), '
+                 f'benchmarks/PROTOCOL.md</text></svg>')
+    with open(path, "w") as f:
+        f.write("\n".join(parts) + "\n")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--nbrdf", default="", help="comma-separated NBRDF table names")
+    ap.add_argument("--nbrdf-dir", default=".cache/brdfz/nbrdf")
+    ap.add_argument("--rgl", default="", help="comma-separated RGL file names")
+    ap.add_argument("--levels", default="tiny,small,default,large,max")
+    ap.add_argument("--pca-k", default="1,2,4,8,16,32,64,100", help="k values ('' = no PCA)")
+    ap.add_argument("--reuse-results", action="store_true", help="baselines from the shipped results files")
+    ap.add_argument("-j", "--jobs", type=int, default=1, help="inputs in parallel processes")
+    ap.add_argument("--json", required=True)
+    ap.add_argument("--svg", default=None)
+    ap.add_argument("--from-json", action="store_true", help="only redraw --svg from --json")
+    args = ap.parse_args(argv)
+    if args.from_json:
+        with open(args.json) as f:
+            doc = json.load(f)
+        svg(doc["curves"], args.svg)
+        return
+    from brdfz.bench.paths import shared_path
+
+    nb = [n for n in args.nbrdf.split(",") if n]
+    rg = [n for n in args.rgl.split(",") if n]
+    ks = [int(k) for k in args.pca_k.split(",") if k]
+    pca_path, train = None, []
+    t0 = time.perf_counter()
+    if ks:
+        pca_path = "/tmp/brdfz-size-curve-pca.npz"
+        train = fit_pca(args.nbrdf_dir, set(nb), max(ks), pca_path)
+        ks = [k for k in ks if k <= 3 * len(train) - 1]
+    rgl_dir = shared_path("data", "rgl")
+    jobs = [("nbrdf", n, os.path.join(args.nbrdf_dir, n + ".binary"), args.levels.split(","), pca_path, ks) for n in nb]
+    jobs += [("rgl", n, os.path.join(rgl_dir, n + ".bsdf"), args.levels.split(","), pca_path, ks) for n in rg]
+    if args.jobs > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(args.jobs) as ex:
+            rows = list(ex.map(material_row, jobs))
+    else:
+        rows = [material_row(j) for j in jobs]
+    if args.reuse_results:
+        rows = reused(rows)
+    doc = {"command": " ".join(["python", "benchmarks/size_curve.py"] + (argv or sys.argv[1:])),
+           "protocol": "benchmarks/PROTOCOL.md (128x128, 512 lights); bytes: one-entry .brdfz file, compact metadata",
+           "environments": list(ENVS), "pca_training": train, "wall_s": round(time.perf_counter() - t0, 1),
+           "load_average": os.getloadavg(), "rows": rows, "curves": series(rows)}
+    with open(args.json, "w") as f:
+        json.dump(doc, f, indent=1)
+    if args.svg:
+        svg(doc["curves"], args.svg)
+    for s, c in doc["curves"].items():
+        print(s, c["inputs"])
+        for name, pts in c["series"].items():
+            for p in pts:
+                print(f"  {name:16s} {p['label']:8s} {p['bytes']:9.0f} B  {p['psnr']}")
+
+
+if __name__ == "__main__":
+    main()
