@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .common import force_option
+from .common import force_option, quiet_option
 
 
 def register(cli: click.Group) -> None:
@@ -22,7 +22,8 @@ def register(cli: click.Group) -> None:
 @click.option("--prefix", default="brdfz", show_default=True, metavar="P",
               help="Prefix of every global symbol (P_eval, P_W1, ...): several materials in one shader.")
 @force_option
-def export_shader(library, entry_name, lang, output, prefix, force):
+@quiet_option
+def export_shader(library, entry_name, lang, output, prefix, force, quiet):
     """Write the mainnet entry NAME of LIBRARY as source code that evaluates f_r(wi, wo).
 
     wi, wo are unit vectors in the local shading frame (normal +z); the result is f_r in 1/sr,
@@ -51,3 +52,5 @@ def export_shader(library, entry_name, lang, output, prefix, force):
     data = text.encode("ascii")
     with atomic_output(output, force=force) as f:
         f.write(data)
+    if output != "-" and not quiet:
+        click.echo(f"{output}: {entry_name} as {lang}, {len(data):,} bytes", err=True)
