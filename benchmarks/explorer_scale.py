@@ -117,16 +117,17 @@ def browser_run(site: str, screenshot: str | None) -> dict:
             page.select(names[0])
             page.page.screenshot(path=screenshot)
         errors = list(page.errors)
-    quick = [f["ms"] for o in opened for f in o["frames"] if f["quick"]]
-    full = [f["ms"] for o in opened for f in o["frames"] if not f["quick"]]
+    def median(kind):
+        v = sorted(f["ms"] for o in opened for f in o["frames"] if f["lights"] == kind)
+        return v[len(v) // 2] if v else None
     return {"renderer": first["renderer"], "error": st["error"], "console_errors": errors,
             "page_open_to_first_full_frame_s": round(opened_s, 2),
             "first_frame_ms_since_navigation": round(first["first"], 1),
             "script_start_ms_since_navigation": round(first["script"], 1),
             "first_frame_ms_since_script_start": round(first["first"] - first["script"], 1),
             "first_frames": first["log"], "page_marks_ms_since_navigation": {k: round(v, 1) for k, v in first["marks"].items()}, "first_full_frame_ms_since_navigation": round(settled_at, 1),
-            "opened": opened, "quick_frame_ms_median": sorted(quick)[len(quick) // 2] if quick else None,
-            "full_frame_ms_median": sorted(full)[len(full) // 2] if full else None,
+            "opened": opened, "quick_frame_ms_median": median("quick"), "full_frame_ms_median": median("environment"),
+            "fine_frames_ms_median": median("fine"),
             "resolution": st["drawn"]["resolution"], "loadavg_before": [round(x, 2) for x in load0],
             "loadavg_after": [round(x, 2) for x in os.getloadavg()],
             "screenshot": os.path.relpath(screenshot, REPO) if screenshot else None}
@@ -148,7 +149,8 @@ def markdown(res: dict) -> str:
               f"({b['first_frame_ms_since_script_start']} ms after the page's script started); "
               f"frames: {b['first_frames']}",
               f"  - {len(b['opened'])} more entries opened: quick frame median {b['quick_frame_ms_median']} ms, "
-              f"full frame ({b['resolution']} px) median {b['full_frame_ms_median']} ms",
+              f"full frame ({b['resolution']} px, the full light set) median {b['full_frame_ms_median']} ms, "
+              f"the fine set's batches in all median {b['fine_frames_ms_median']} ms",
               f"  - console errors: {len(b['console_errors'])}"]
     return "\n".join(L) + "\n"
 

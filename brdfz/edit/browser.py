@@ -114,6 +114,7 @@ class ExplorerPage:
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
         self.page.goto(self.url)
         self.page.wait_for_function(SETTLED.format(n=0))
+        self.page.wait_for_selector('[data-testid="entry"]')
         return self
 
     def __exit__(self, *exc):

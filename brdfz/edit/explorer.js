@@ -91,7 +91,7 @@ function lum(f) { return LUMA[0] * f[0] + LUMA[1] * f[1] + LUMA[2] * f[2]; }
 
 const live = {
   gl: null, error: null, yaw: 0, pitch: 0, mode: "environment", view: 0, stops: 0,
-  frames: 0, settled: 0, log: [], marks: {}, scriptStartMs: performance.now(), firstFrameMs: null, lastFrameMs: null, rotation: null, drawn: null, scale: 1,
+  frames: 0, settled: 0, log: [], marks: {}, afterFrame: [], scriptStartMs: performance.now(), firstFrameMs: null, lastFrameMs: null, rotation: null, drawn: null, scale: 1,
 };
 window.brdfzLive = live;
 
@@ -245,6 +245,7 @@ function requestLive(quick) {
   requestAnimationFrame(() => {
     livePending = false;
     drawLive(liveQuick);
+    for (const f of live.afterFrame.splice(0)) setTimeout(f, 0);
     if (plotsPending) setTimeout(drawPlots, 0);
     if (liveQuick && !live.drag) requestLive(false);
     else if (!liveQuick) startFine();
@@ -582,10 +583,24 @@ function drawMap() {
   $("striplabel").style.display = others.length ? "" : "none";
   const bar = $("legendbar").getContext("2d");
   for (let k = 0; k < 200; k++) { bar.fillStyle = energyColour(k / 199); bar.fillRect(k, 0, 1, 10); }
-  // the entry pickers: a crowded map hides spheres under others
+  markMap();
+}
+
+// the entry pickers: a crowded map hides spheres under others
+function fillPickers() {
   for (const sel of [$("compare"), $("open")]) {
     E.forEach((e, i) => { const o = document.createElement("option"); o.value = i; o.textContent = e.name; sel.appendChild(o); });
   }
+}
+
+function markMap() {
+  const e = selected >= 0 ? E[selected] : null;
+  document.querySelectorAll(".entry").forEach(g => {
+    const k = Number(g.getAttribute("data-index"));
+    g.classList.toggle("selected", k === selected);
+    g.classList.toggle("neighbour", !!e && e.neighbours.some(n => n.index === k));
+    g.classList.toggle("compared", k === compare);
+  });
 }
 
 function pairSteps(a, b) {
@@ -598,16 +613,14 @@ function pairSteps(a, b) {
 function select(i) {
   selected = i; target = -1;
   const e = E[i];
-  document.querySelectorAll(".entry").forEach(g => {
-    const k = Number(g.getAttribute("data-index"));
-    g.classList.toggle("selected", k === i);
-    g.classList.toggle("neighbour", e.neighbours.some(n => n.index === k));
-  });
+  markMap();
   $("selected-name").textContent = e.name;
   $("open").value = String(i);
   const warn = e.albedo_max > 1 ? ' <span class="warn">(&gt; 1: reflects more than it receives)</span>' : "";
   const fid = e.live_psnr_db === undefined ? "" :
-    `<br>live view vs the decoded entry: <b>${fmt(e.live_psnr_db, 1)} dB</b> <span class="help" title="PSNR of the thumbnail sphere rendered with the network the live view and the plots use (the hyperNet's mainNet for this latent) against the same sphere rendered with the entry's own decoder (what brdfz decode gives): ${DATA.render.resolution}x${DATA.render.resolution}, ${DATA.render.lights} median-cut lights of the ${DATA.render.envmap} environment, linear HDR, peak = the decoder image's maximum.">?</span>`;
+    `<br>live view vs the decoded entry: <b>${fmt(e.live_psnr_db, 1)} dB</b>` +
+    (e.live_psnr_db < 30 ? ' <span class="warn">(visibly different: the map\'s thumbnail is the decoded entry)</span>' : "") +
+    ` <span class="help" title="PSNR of the thumbnail sphere rendered with the network the live view and the plots use (the hyperNet's mainNet for this latent) against the same sphere rendered with the entry's own decoder (what brdfz decode gives): ${DATA.render.resolution}x${DATA.render.resolution}, ${DATA.render.lights} median-cut lights of the ${DATA.render.envmap} environment, linear HDR, peak = the decoder image's maximum.">?</span>`;
   $("selected-info").innerHTML = `${e.kind} entry; shown by ${e.net_source}${fid}<br>
     max directional albedo ${fmt(e.albedo_max, 3)}${warn}, mean (luminance) ${fmt(e.albedo_mean, 3)}` +
     (e.kind === "latent" ? `<br>map position (PCA) (${fmt(e.x, 3)}, ${fmt(e.y, 3)})` : "");
@@ -697,10 +710,12 @@ $("subtitle").textContent =
   `thumbnails ${DATA.render.resolution}x${DATA.render.resolution} under ${DATA.render.lights} lights of the ${DATA.render.envmap} environment` +
   (DATA.skipped && DATA.skipped.length ? `; ${DATA.skipped.length} entries not shown (${DATA.skipped.map(s => s.why).filter((w, k, a) => a.indexOf(w) === k).join("; ")})` : "");
 $("envinfo").textContent = `${LIVE.environment.directions.length} median-cut lights of the ${DATA.render.envmap} environment`;
-drawMap();
-live.marks.map = performance.now();
+// the live view first: the map's 100 thumbnails are drawn after its first frame
+fillPickers();
 try { initLive(); } catch (err) { live.error = String(err.message || err); }
 live.marks.init = performance.now();
 if (live.error) $("livenote").textContent = live.error;
 if (E.length) select(DATA.initial || 0);
 live.marks.selected = performance.now();
+const mapNow = () => { drawMap(); live.marks.map = performance.now(); };
+if (live.gl && E.length && NETS[selected]) live.afterFrame.push(mapNow); else mapNow();
