@@ -27,7 +27,7 @@ from importlib import resources
 
 import numpy as np
 
-from ..errors import BrdfzError, OutputExistsError
+from ..errors import BrdfzError, ModelError, OutputExistsError
 from .albedo import directional_albedo
 from .mix import blend
 from .neighbours import nearest
@@ -137,10 +137,13 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
     step_scene = PointSphere(envmap, settings.step_resolution, settings.lights)
     images, albedo, nets, fidelity = [], [], [], {}
     for i, e in enumerate(entries):
-        net = entry_net(e, archive)
+        try:
+            net = entry_net(e, archive)
+        except ModelError:  # a latent of a model without a hyperNet: shown, not live
+            net = None
         brdf = space.entry_brdf(e) if e.kind == "latent" else net.brdf
         images.append(scene.render(brdf))
-        if e.kind == "latent":
+        if e.kind == "latent" and net is not None:
             fidelity[i] = rendering_psnr(images[-1], scene.render(net.brdf), scene.mask)
         albedo.append(directional_albedo(brdf))
         nets.append(net)
@@ -177,15 +180,18 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
             neigh = [{"index": j, "distance": None, "psnr_db": round(float(p), 2)}
                      for p, j in ps[:min(settings.neighbours, n - 1)]]
         a = albedo[i]
-        net64, groups = packed_b64(nets[i])
+        net64, groups = packed_b64(nets[i]) if nets[i] is not None else (None, None)
         item = {"name": e.name, "kind": e.kind, "albedo_max": round(a.max, 4),
                 "albedo_mean": round(a.mean_luminance, 4), "thumb": f"thumbs/{i:04d}.png",
                 "neighbours": neigh, "source_file": e.metadata.get("source_file", ""),
-                "net": net64, "groups": groups, "net_source": nets[i].source}
+                "net": net64, "groups": groups,
+                "net_source": nets[i].source if nets[i] is not None else "nothing live (its model has no hyperNet)"}
         if e.kind == "latent":
             li = lat.index(i)
             item.update({"x": round(float(xy[li, 0]), 5), "y": round(float(xy[li, 1]), 5),
-                         "z": [round(float(v), 5) for v in e.z], "live_psnr_db": round(float(fidelity[i]), 2)})
+                         "z": [round(float(v), 5) for v in e.z]})
+            if i in fidelity:
+                item["live_psnr_db"] = round(float(fidelity[i]), 2)
         items.append(item)
     live = {"resolution": settings.live_resolution, "environment": live_lights(envmap, settings.live_lights),
             "quick": live_lights(envmap, max(1, settings.live_lights // 4)), "grid": list(LIVE_GRID),

@@ -120,8 +120,17 @@ def entry_net(entry, archive=None) -> LiveNet:
                        np.ones(3), np.zeros(3), False, f"its own mainNet ({'-'.join(map(str, entry.widths))}, "
                        f"stored as {entry.dtype})")
     from ..codec import runtime_for
+    from ..errors import ModelError
+    from .space import _shipped_runtime, model_key
 
-    layers = hypernet_layers(runtime_for(entry, archive), entry.z)
+    try:
+        layers = hypernet_layers(runtime_for(entry, archive), entry.z)
+    except ModelError:
+        # a decoder embedded in the archive carries no hyperNet; the shipped copy of the same model may
+        shipped = _shipped_runtime(model_key(entry))
+        if shipped is None or not shipped.has("hypernet"):
+            raise
+        layers = hypernet_layers(shipped, entry.z)
     correction, mean_cos = entry_decoding(entry)
     return _latent_net(layers, correction, mean_cos)
 
