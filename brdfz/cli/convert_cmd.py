@@ -73,18 +73,17 @@ def convert(library, target, output, entry_names, dtype, finetune_steps, objecti
     settings = ConvertSettings(dtype=dtype, seed=seed, objective=objective)
     if finetune_steps is not None:
         settings.steps = finetune_steps
-    rows = []
+    rows, converted = [], []
     with Progress(len(chosen), "converting", quiet) as bar:
         for e in chosen:
             t = time.perf_counter()
             mainnet, info = convert_entry(e, arch, settings)
-            arch.add(mainnet, replace=True)  # replaced in place: the library keeps its order
+            converted.append((e, mainnet))
             rows.append({"entry": e.name, "from": "latent", "to": "mainnet", "dtype": dtype,
                          "mapped_rmse": info.get("mainnet_mapped_rmse"),
                          "seconds": round(time.perf_counter() - t, 2)})
             bar.update(1)
-    data = arch.to_bytes()
-    _write(data, output, force=force or output == library)
+    data = _write(arch, converted, library, output, force)
     for r in rows:
         r["output"] = output
         r["archive_bytes"] = len(data)
@@ -98,8 +97,22 @@ def convert(library, target, output, entry_names, dtype, finetune_steps, objecti
             click.echo(f"{library} -> {output} ({len(rows)} converted, {len(data)} bytes)", err=True)
 
 
-def _write(data: bytes, path: str, force: bool) -> None:
-    """The one place this command writes: atomically (temp file, fsync, rename), '-' = stdout."""
-    from ..fileio import write_bytes_atomic
+def _write(arch, converted, library: str, output: str, force: bool) -> bytes:
+    """The one place this command writes; returns the bytes written.
 
-    write_bytes_atomic(path, data, force=force)
+    In place: under the library's lock (``update_library``), each converted entry replaces its
+    latent only if that latent is still there unchanged, so entries another writer added or changed
+    during the (slow) conversion are kept. Elsewhere: one atomic write of the whole result
+    (``save_archive``, which waits for a writer of an existing OUT)."""
+    from ..archive.storage import save_archive, update_library
+
+    def apply(lib):
+        for latent, mainnet in converted:
+            if lib.get(latent.name) == latent:
+                lib.add(mainnet, replace=True)  # replaced in place: the library keeps its order
+
+    if output == library:
+        return update_library(library, apply, create=False).to_bytes()
+    apply(arch)
+    save_archive(arch, output, force=force)
+    return arch.to_bytes()
