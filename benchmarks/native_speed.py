@@ -7,9 +7,9 @@ The default mainNet (4-16-32-32-16-3, random He-initialised weights, float32) ev
 same random direction pairs:
 
 - C, ``brdfz_mainnet_eval``: directions -> features -> network -> f_r, everything, float32;
-- ONNX Runtime (``brdfz.runtime.mainnet.mainnet_eval_onnx``, 1 thread): the network only, on
-  features computed beforehand (not timed), then the float32 output mapping in numpy (timed
-  separately);
+- ONNX Runtime (``brdfz.runtime.mainnet.mainnet_eval_onnx``, 1 thread): the network alone, on
+  features computed beforehand, then the float32 output mapping in numpy, and the numpy features
+  from the directions, each timed separately; their sum is brdfz's Python path;
 
 and the full 90 x 90 x 180 MERL table: ``brdfz_mainnet_merl_table`` against
 ``brdfz.runtime.mainnet.decode_mainnet_table(threads=1)``. The C library is built twice, with the
@@ -87,12 +87,17 @@ def main() -> None:
     table = np.empty((90 * 90 * 180, 3), np.float32)
 
     print(f"points: {n:,}; best of {args.repeat}; mainNet {'-'.join(map(str, DEFAULT_WIDTHS))} float32, 1 thread")
+    t_feat = best(lambda: mainnet_features(*dirs_to_rusinkiewicz(wi.astype(np.float64), wo.astype(np.float64))),
+                  args.repeat)
     y = mainnet_eval_onnx(layers, x[:1000], threads=1)  # session start-up, not timed
     t_ort = best(lambda: mainnet_eval_onnx(layers, x, threads=1), args.repeat)
     y = mainnet_eval_onnx(layers, x, threads=1)
     t_map = best(lambda: _stored_from_mapped32(y), args.repeat)
     print(f"  ONNX Runtime, network only (features given): {t_ort * 1e9 / n:7.1f} ns/point  "
           f"({n / t_ort / 1e6:.2f} M points/s); + numpy float32 output mapping {t_map * 1e9 / n:.1f} ns/point")
+    t_path = t_feat + t_ort + t_map
+    print(f"  brdfz's Python path, directions to f_r (numpy features {t_feat * 1e9 / n:.1f} + ONNX Runtime + "
+          f"mapping): {t_path * 1e9 / n:7.1f} ns/point ({n / t_path / 1e6:.2f} M points/s)")
     decode_mainnet_table(layers, threads=1)
     t_ort_table = best(lambda: decode_mainnet_table(layers, threads=1), args.repeat)
     print(f"  ONNX Runtime table decode (decode_mainnet_table, threads=1): {t_ort_table * 1e3:.1f} ms")
@@ -107,7 +112,8 @@ def main() -> None:
             t_table = best(lambda: lib.brdfz_mainnet_merl_table(net, table, None), args.repeat)
             lib.brdfz_close(arc)
             print(f"  C {label}: eval, directions to f_r: {t_c * 1e9 / n:7.1f} ns/point "
-                  f"({n / t_c / 1e6:.2f} M points/s, {t_ort / t_c:.2f}x ONNX Runtime's network alone); "
+                  f"({n / t_c / 1e6:.2f} M points/s, {t_path / t_c:.2f}x the Python path, "
+                  f"{t_ort / t_c:.2f}x ONNX Runtime's network alone); "
                   f"table {t_table * 1e3:.1f} ms ({t_ort_table / t_table:.2f}x faster)")
 
 
