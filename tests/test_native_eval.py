@@ -65,6 +65,9 @@ def _reference(layers, theta_h, theta_d, phi_d) -> np.ndarray:
 
 def _assert_close(got, ref, what):
     got = np.asarray(got, np.float64)
+    big = np.abs(ref) > 1e-3
+    if big.any():  # shown with -s: the figure docs/native.md quotes
+        print(f"{what}: worst {np.max(np.abs(got - ref)[big] / np.abs(ref)[big]):.2g} relative where f_r > 1e-3")
     bad = np.abs(got - ref) > RTOL * np.abs(ref) + ATOL
     assert not bad.any(), (f"{what}: {bad.sum()} values off, worst "
                            f"{np.max(np.abs(got - ref) / (np.abs(ref) + ATOL)):.3g} relative")
