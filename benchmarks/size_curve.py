@@ -30,6 +30,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 RESULTS = os.path.join(HERE, "results")
 ENVS = ("default", "grace", "uffizi")
+TARGETS = (35, 40, 45, 50, 55)  # --target-psnr values summarised (CHECK dB)
 
 
 def _scenes():
@@ -132,6 +133,25 @@ def series(rows):
     return out
 
 
+def target_summary(rows, targets):
+    """What ``--target-psnr T`` stores for each input, from the levels' own entries (the same seeds
+    give the same entries): the smallest level whose CHECK score reaches T, else the best-scoring
+    one; how many inputs reach T on their CHECK renders, and the stored bytes and bench PSNRs."""
+    out = {}
+    for t in targets:
+        chosen = []
+        for r in rows:
+            lv = r["levels"]
+            hit = [n for n in lv if lv[n]["check_psnr"] >= t]
+            n = hit[0] if hit else max(lv, key=lambda k: lv[k]["check_psnr"])
+            chosen.append((r["name"], n, bool(hit), lv[n]["bytes"], lv[n]["psnr"]))
+        out[str(t)] = {"reached": sum(c[2] for c in chosen), "inputs": len(chosen),
+                       "mean_bytes": round(float(np.mean([c[3] for c in chosen])), 1),
+                       "mean_psnr": np.round(np.mean([c[4] for c in chosen], axis=0), 3).tolist(),
+                       "chosen": {c[0]: c[1] for c in chosen}}
+    return out
+
+
 COLORS = {"brdfz levels": "#d62728", "PCA": "#1f77b4", "released-latent": "#2ca02c", "npf": "#9467bd",
           "mainnet-shipped": "#ff7f0e"}
 
@@ -206,7 +226,12 @@ def main(argv=None):
     if args.from_json:
         with open(args.json) as f:
             doc = json.load(f)
-        svg(doc["curves"], args.svg)
+        doc["curves"] = series(doc["rows"])
+        doc["target_psnr"] = target_summary(doc["rows"], TARGETS)
+        with open(args.json, "w") as f:
+            json.dump(doc, f, indent=1)
+        if args.svg:
+            svg(doc["curves"], args.svg)
         return
     from brdfz.bench.paths import shared_path
 
@@ -234,7 +259,8 @@ def main(argv=None):
     doc = {"command": " ".join(["python", "benchmarks/size_curve.py"] + (argv or sys.argv[1:])),
            "protocol": "benchmarks/PROTOCOL.md (128x128, 512 lights); bytes: one-entry .brdfz file, compact metadata",
            "environments": list(ENVS), "pca_training": train, "wall_s": round(time.perf_counter() - t0, 1),
-           "load_average": os.getloadavg(), "rows": rows, "curves": series(rows)}
+           "load_average": os.getloadavg(), "rows": rows, "curves": series(rows),
+           "target_psnr": target_summary(rows, TARGETS)}
     with open(args.json, "w") as f:
         json.dump(doc, f, indent=1)
     if args.svg:

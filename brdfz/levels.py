@@ -139,10 +139,32 @@ def encode_mainnet_level(obs, level: Level, seed: int = 0, runtime=None, table=N
             start = resize_layers(start, level.widths, xs, seed)
     settings = ConvertSettings(dtype=level.dtype, steps=level.steps if steps is None else int(steps),
                                seed=seed, objective="highlight", points=FIT_POINTS)
+    from .runtime.guard import CHECK, GenericRenders
+    from .runtime.mainnet.quantized import stored_or_none
+
+    check = GenericRenders(obs, CHECK)
     layers, info = fit_table(table, settings, start=start, widths=level.widths)
-    info = dict(info, check_psnr=round(check_psnr_of_layers(obs, layers), 2))
+    info = dict(info, check_psnr=round(check_psnr_of_layers(obs, layers, check), 2))
+    start_q = stored_or_none(start, level.dtype) if start is not None else None
+    floor = check_psnr_of_layers(obs, start_q, check) if start_q is not None else float("-inf")
+    if settings.steps > 0 and info["check_psnr"] < floor:
+        # The highlight objective can leave a net whose mapped output overshoots slightly where the
+        # input is dim, which the ~log^4 mapping turns into 1e3-1e10x too bright (two RGL files,
+        # docs/size-knob.md): then the plain mapped objective's fit, or the start itself, whichever
+        # renders best under CHECK.
+        import dataclasses
+
+        plain, pinfo = fit_table(table, dataclasses.replace(settings, objective="mapped"), start=start,
+                                 widths=level.widths)
+        pinfo = dict(pinfo, check_psnr=round(check_psnr_of_layers(obs, plain, check), 2))
+        best = max([(info["check_psnr"], 0), (pinfo["check_psnr"], 1), (floor, 2)])[1]
+        if best == 1:
+            layers, info, settings = plain, pinfo, dataclasses.replace(settings, objective="mapped")
+        elif best == 2:
+            layers, info = start_q, dict(info, check_psnr=round(floor, 2))
+            settings = dataclasses.replace(settings, steps=0)
     meta = {"encoder": {"mode": "mainnet", "level": level.name, "mainnet_dtype": level.dtype,
-                        "finetune_steps": settings.steps, "objective": "highlight", "seed": seed},
+                        "finetune_steps": settings.steps, "objective": settings.objective, "seed": seed},
             "errors": {k: float(f"{v:.4g}") for k, v in info.items()
                        if k.endswith("mapped_rmse") or k == "check_psnr"}}
     return MainnetEntry(name or obs.name or "brdf", layers, level.dtype, meta), info
@@ -261,7 +283,8 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
     """``brdfz encode --level / --max-bytes / --target-psnr``: an EncodeResult of the chosen level.
 
     --level: that level. --max-bytes N: the largest level whose one-entry file (default compact
-    metadata) fits N bytes; if the encoded entry comes out larger, the next smaller level. With
+    metadata) fits N bytes (if the encoded entry comes out larger, the next smaller level), or the
+    latent entry when that renders better under CHECK. With
     --target-psnr DB (alone, or within --max-bytes' levels): levels are encoded from the smallest
     up and the first whose CHECK score reaches DB is stored; when none does, the one with the best
     CHECK score (its score says by how much the target was missed)."""
@@ -295,6 +318,16 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
         if settings.target_psnr is None or score >= settings.target_psnr:
             chosen = done[-1]
             break
+    tiny = LEVELS[0]
+    if (settings.target_psnr is None and chosen is not None and chosen[0] is not tiny and tiny in pool
+            and len(pool) > 1):
+        # The largest level that fits is not always the best: on some RGL files the wide mainNets
+        # render worse than the latent (docs/size-knob.md). The latent entry costs a few seconds;
+        # the one with the better CHECK score is stored.
+        entry, score, dt = encode_level(obs, tiny, runtime, settings, source_file, name)
+        seconds[tiny.name], scores[tiny.name] = dt, round(score, 2)
+        if score > chosen[2]:
+            chosen = (tiny, entry, score)
     if chosen is None:
         if not done:
             raise BrdfzError(f"no level's entry fits {settings.max_bytes} bytes", source_file or None)

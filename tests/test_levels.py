@@ -115,3 +115,13 @@ def test_default_encode_is_unchanged_and_knob_conflicts_are_usage_errors(work, t
     assert r.exit_code == 2 and "drop --mode" in r.output
     r = run("encode", work / "ggx-red-plastic.binary", "--level", "large", "--max-bytes", "999", "-o", tmp_path / "x")
     assert r.exit_code == 2
+
+
+def test_max_bytes_keeps_the_latent_when_it_renders_better(work, tmp_path):
+    rows = encode_rows(work / "ggx-red-plastic.binary", "--max-bytes", "1100", "--finetune-steps", "0",
+                       "-o", tmp_path / "b1100.brdfz")
+    scores = rows[0]["level_check_psnr"]
+    assert set(scores) == {"small", "tiny"}  # the largest that fits, then the latent to compare
+    assert rows[0]["level"] == max(scores, key=scores.get)
+    e = read_archive(str(tmp_path / "b1100.brdfz")).entries[0]
+    assert level_of_entry(e) == rows[0]["level"] and (tmp_path / "b1100.brdfz").stat().st_size <= 1100
