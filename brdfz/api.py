@@ -270,7 +270,8 @@ def encode(source, mode: str = "latent", *, name: str | None = None, refine: boo
     2.5 KB, ``finetune_steps`` of fine-tuning: minutes at the default 1,000). ``name`` defaults to the
     file name without its extension ("brdf" for arrays). ``metadata``: "compact" (error estimates
     only) or "full" (provenance too); ``latent_dtype``: "float16" or "float32"."""
-    from .codec import EncodeSettings, encode_observations
+    from .codec import EncodeSettings
+    from .levels import encode_at_level
 
     if mode not in MODES:
         raise BrdfzError(f"unknown mode {mode!r} (one of {', '.join(MODES)})")
@@ -279,6 +280,6 @@ def encode(source, mode: str = "latent", *, name: str | None = None, refine: boo
     obs, source_file = _observations(source, name)
     settings = EncodeSettings(mode=mode, refine=refine, correction=(mode == "latent") if correction is None else correction,
                               seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps)
-    result = encode_observations(obs, _runtime(model, mode), settings, source_file=source_file, name=name)
+    result = encode_at_level(obs, _runtime(model, mode), settings, source_file=source_file, name=name)
     return Entry(stored_form(result.entry, metadata, latent_dtype))
 

@@ -148,8 +148,16 @@ def choose_latent(runtime: NPRuntime, obs: Observations, mu, logvar, settings: E
 
 def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeSettings,
                         source_file: str = "", name: str | None = None) -> EncodeResult:
-    from .archive import LatentEntry
+    """Encode observations in the settings' mode (latent or mainnet). The size knob's settings
+    (level, max_bytes, target_psnr) go through :func:`brdfz.levels.encode_at_level` instead."""
+    if settings.uses_levels:  # the size knob sits above this module (brdfz.levels imports it)
+        raise BrdfzError("level, max_bytes and target_psnr are chosen by brdfz.levels.encode_at_level")
+    obs = prepare_observations(obs, settings, source_file)
+    return encode_prepared(obs, runtime, settings, source_file, name)
 
+
+def prepare_observations(obs: Observations, settings: EncodeSettings, source_file: str = "") -> Observations:
+    """The checks and the sample selection every encode starts with (settings and observations)."""
     if not 0 < settings.fraction <= 1:
         raise BrdfzError(f"fraction must be in (0, 1], got {settings.fraction}")
     if settings.objective not in OBJECTIVES:
@@ -163,10 +171,14 @@ def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeS
         obs = obs.subset(ok) if obs.interpolant is None else obs
     if len(obs) == 0:
         raise BrdfzError("no valid observations to encode", source_file or None)
-    if settings.uses_levels:
-        from .levels import encode_by_level
+    return obs
 
-        return encode_by_level(obs, runtime, settings, source_file, name)
+
+def encode_prepared(obs: Observations, runtime: NPRuntime, settings: EncodeSettings,
+                    source_file: str = "", name: str | None = None) -> EncodeResult:
+    """Encode observations that :func:`prepare_observations` returned, in the settings' mode."""
+    from .archive import LatentEntry
+
     mean_cos_input = runtime.uses_mean_cos(obs)
     t0 = time.perf_counter()
     mu, logvar = runtime.encode(obs, seed=settings.seed)

@@ -279,6 +279,16 @@ def encode_level(obs, level: Level, runtime, settings, source_file: str = "", na
     return entry, float(info["check_psnr"]), time.perf_counter() - t
 
 
+def encode_at_level(obs, runtime, settings, source_file: str = "", name: str | None = None):
+    """Encode as ``brdfz encode`` does: the size knob's choice when the settings ask for one
+    (``level``, ``max_bytes``, ``target_psnr``), else :func:`brdfz.codec.encode_observations`."""
+    from .codec import encode_observations, prepare_observations
+
+    if not settings.uses_levels:
+        return encode_observations(obs, runtime, settings, source_file, name)
+    return encode_by_level(prepare_observations(obs, settings, source_file), runtime, settings, source_file, name)
+
+
 def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | None = None):
     """``brdfz encode --level / --max-bytes / --target-psnr``: an EncodeResult of the chosen level.
 

@@ -41,7 +41,8 @@ def read_source(path: str) -> bytes:
 def encode_job(job: EncodeJob) -> dict:
     """The stored entry and the report row of one input; a bad input raises a BrdfzError naming it."""
     from ..archive.storage import stored_form
-    from ..codec import EncodeSettings, encode_observations
+    from ..codec import EncodeSettings
+    from ..levels import encode_at_level
     from ..errors import BrdfzError
     from ..formats import load_observations
     from .digest import with_digest
@@ -50,7 +51,7 @@ def encode_job(job: EncodeJob) -> dict:
     data = job.data if job.data is not None else read_source(job.path)
     try:
         obs = load_observations(job.path, data)
-        res = encode_observations(obs, runtime_for_job(job.model), EncodeSettings(**job.settings),
+        res = encode_at_level(obs, runtime_for_job(job.model), EncodeSettings(**job.settings),
                                   source_file=job.path, name=job.entry_name)
     except BrdfzError as e:
         raise type(e)(e.message, e.path or job.path) from None

@@ -54,9 +54,9 @@ class _Ours(Method):
     def encode(self, table: MerlTable) -> Encoded:
         from ..archive.sizes import entry_cost
         from ..archive.storage import stored_form
-        from ..codec import encode_observations
+        from ..levels import encode_at_level
 
-        res = encode_observations(_observations(table), self.runtime, self.encode_settings(),
+        res = encode_at_level(_observations(table), self.runtime, self.encode_settings(),
                                   name=table.name or "brdf")
         entry = stored_form(res.entry)  # as brdfz encode stores it (float16 latent, compact metadata)
         return Encoded(payload=entry, nbytes=round(entry_cost(entry, self.library_size)), meta={"seconds": res.seconds})
