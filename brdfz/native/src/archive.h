@@ -66,6 +66,8 @@ brdfz_result bz_decode_v1(brdfz_archive *arc, const uint8_t *data, size_t size, 
 /* Pass 1 of an entry's kind (spec 13.3 step 8.9 / appendix A step 6.9). `models` is the 2.0 model
  * count (latent bodies of 1.x are checked by the 1.x reader). */
 brdfz_result bz_plan_body(brdfz_archive *arc, bz_entry *e, int32_t index, brdfz_error *error);
+/* The end of the entry records: no trailing bytes, and the frames' declared sizes within the limit. */
+brdfz_result bz_plan_end(const brdfz_archive *arc, size_t pos, size_t n, brdfz_error *error);
 /* Validates a name (rules of 5.2, unique among entries[0..index)), copies it into e. */
 brdfz_result bz_take_name(brdfz_archive *arc, bz_entry *e, int32_t index, const uint8_t *name, size_t len,
                           const char *where, brdfz_error *error);

@@ -135,3 +135,13 @@ brdfz_result bz_set_metadata(brdfz_archive *arc, bz_entry *e, const char *text, 
     e->metadata_len = len;
     return BRDFZ_OK;
 }
+
+brdfz_result bz_plan_end(const brdfz_archive *arc, size_t pos, size_t n, brdfz_error *error)
+{
+    if (pos != n)
+        return FAIL(BRDFZ_TRAILING_DATA, -1, (int64_t)pos, "%zu trailing bytes after the last entry (byte %zu)", n - pos, pos);
+    if (arc->decoded_total > BZ_MAX_DECODED_TOTAL)
+        return FAIL(BRDFZ_LIMIT, -1, -1, "zstd frames declare %llu bytes in all, the limit is %llu",
+                    (unsigned long long)arc->decoded_total, (unsigned long long)BZ_MAX_DECODED_TOTAL);
+    return BRDFZ_OK;
+}

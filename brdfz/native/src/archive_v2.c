@@ -267,11 +267,9 @@ brdfz_result bz_decode_v2(brdfz_archive *arc, const uint8_t *data, size_t n, brd
             arc->decoded_total += e->body_frame.content_size;
         pos = end + 4;
     }
-    if (pos != n)
-        return FAIL(BRDFZ_TRAILING_DATA, -1, (int64_t)pos, "%zu trailing bytes after the last entry (byte %zu)", n - pos, pos);
-    if (arc->decoded_total > BZ_MAX_DECODED_TOTAL)
-        return FAIL(BRDFZ_LIMIT, -1, -1, "zstd frames declare %llu bytes in all, the limit is %llu",
-                    (unsigned long long)arc->decoded_total, (unsigned long long)BZ_MAX_DECODED_TOTAL);
+    r = bz_plan_end(arc, pos, n, error);
+    if (r != BRDFZ_OK)
+        return r;
 
     /* ---- pass 2: the metadata block, then each entry's contents */
     if (mlen) {
