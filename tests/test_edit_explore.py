@@ -13,6 +13,7 @@ from brdfz.archive import read_archive
 from brdfz.bench.png import read_png_size
 from brdfz.cli.main import cli
 from brdfz.edit.explore import MARKER, pca_2d
+from brdfz.edit.viewer import DECODED_GRID
 
 MATERIALS = ["lambert-white", "lambert-terracotta", "ggx-red-plastic", "ggx-blue-gloss", "beckmann-gray-rough"]
 SMALL = ["--resolution", "20", "--step-resolution", "12", "--lights", "4", "--pairs", "1", "--steps", "2",
@@ -66,7 +67,9 @@ def test_site_holds_the_map_thumbnails_and_neighbours(library, site):
         steps = data["interpolations"][f"{min(i, j)}-{max(i, j)}"]
         assert len(steps) == 2 and all(read_png_size((out / s).read_bytes()) == (12, 12) for s in steps)
     total = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
-    assert doc["bytes"] <= total < 200_000
+    nu, nv, nw = DECODED_GRID
+    grid = 4 * (nu * nv * nw * 3 * 2) // 3  # a latent's decoded grid, float16 RGB in base64
+    assert doc["bytes"] <= total < 120_000 + len(MATERIALS) * grid
     # the white Lambertian reflects more than the terracotta one: the energy colours say so
     alb = {e["name"]: e["albedo_max"] for e in data["entries"]}
     assert alb["lambert-white"] > alb["lambert-terracotta"]

@@ -1,10 +1,12 @@
 """The explorer's live view, polar plot and slice in headless Chromium (software WebGL2), against the
-Python renderer of the same scene (``brdfz.edit.viewer``).
+Python model of the page (``brdfz.edit.viewer``: a latent's decoded grid, a mainNet entry's own
+network) in the same scene, and a latent's live view against its own decoder evaluated per pixel.
 
 One page, one browser for the module (software WebGL is slow on a loaded machine); the live
-sphere is 96 x 96 under 16 lights here (then the 128-light cut added up in batches). Entries of each kind: latents of analytic tables (one with
-a gain/offset correction, so the page's post-step is exercised), an RGL latent (mean-cos form) and
-mainNet entries of an RGL file and of an analytic table (``brdfz encode --mode mainnet``).
+sphere is 96 x 96 under 16 lights here (then the 128-light cut added up in batches). Entries of
+each kind: latents of analytic tables (one with a gain/offset correction, so the page's post-step
+is exercised), an RGL latent (mean-cos form) and mainNet entries of an RGL file and of an analytic
+table (``brdfz encode --mode mainnet``).
 """
 
 import json
@@ -21,7 +23,8 @@ from brdfz.bench.envmap import default_envmap
 from brdfz.bench.render import psnr
 from brdfz.cli.main import cli
 from brdfz.edit.viewer import (
-    entry_net, incidence_plane, live_lights, point_lights, render_live, slice_angles,
+    DECODED_GRID, GridNet, entry_decoder, entry_net, entry_view, grid_b64, incidence_plane, live_lights, point_lights,
+    render_live, slice_angles,
 )
 
 LIVE = ["--live-resolution", "96", "--live-lights", "16"]
@@ -29,6 +32,10 @@ SMALL = ["--resolution", "20", "--step-resolution", "12", "--lights", "4", "--pa
          "--neighbours", "3"]
 RGL = "cardboard_rgb.bsdf"
 MIN_DB = 35.0
+# A latent's live view against its decoder per pixel (96 px, 16 lights): 52.7-63.5 dB measured on
+# this module's latents; the hyperNet's mainNet on the page's grid, which the page used to show,
+# was 15.0-36.7 dB from it
+DECODER_DB = 45.0
 
 
 def run(*args):
@@ -58,7 +65,7 @@ def site(tmp_path_factory):
     rgl = shared_path("data", "rgl", RGL)
     import os
     if os.path.exists(rgl):
-        run("encode", rgl, "-o", d / "rgl-l.brdfz", "--no-refine", "-q")
+        run("encode", rgl, "-o", d / "rgl-l.brdfz", "--no-refine", "--name", "cardboard-latent", "-q")
         run("encode", rgl, "-o", d / "rgl-m.brdfz", "--mode", "mainnet", "--finetune-steps", "0",
             "--dtype", "float16", "--name", "cardboard-mainnet", "-q")
         entries += [read_archive(str(d / "rgl-l.brdfz")).entries[0], read_archive(str(d / "rgl-m.brdfz")).entries[0]]
@@ -80,9 +87,21 @@ def page(site):
 
 
 @pytest.fixture(scope="module")
-def nets(site):
-    lib = read_archive(str(site[0]))
-    return {e.name: entry_net(e, lib) for e in lib.entries}
+def archive(site):
+    return read_archive(str(site[0]))
+
+
+@pytest.fixture(scope="module")
+def nets(archive):
+    """Each entry as the page shows it, in numpy."""
+    return {e.name: entry_view(e, archive) for e in archive.entries}
+
+
+def rgl_latent(archive):
+    """The RGL latent's name (an RGL input decodes in mean-cos form)."""
+    if "cardboard-latent" not in {e.name for e in archive.entries}:
+        pytest.skip(f"needs ../shared/data/rgl/{RGL}")
+    return "cardboard-latent"
 
 
 def lights(st=None):
@@ -105,20 +124,28 @@ def compare(page, net, light_set=None, min_db=MIN_DB):
     return db, got
 
 
-def test_page_data_carries_every_kind(site):
+def test_page_data_carries_every_kind(site, nets):
     _, out, data = site
     kinds = {e["name"]: e["kind"] for e in data["entries"]}
     assert kinds["ggx-red-mainnet"] == "mainnet" and kinds["lambert-white"] == "latent"
+    assert data["live"]["decoded_grid"] == list(DECODED_GRID)
+    nu, nv, nw = DECODED_GRID
     for e in data["entries"]:
-        assert len(e["net"]) < 12_500  # 2,259 weights + 8 post values, float32, base64
-        assert (e["kind"] == "latent") == ("live_psnr_db" in e) == ("x" in e)
+        assert (e["kind"] == "latent") == ("live_psnr_db" in e) == ("x" in e) == ("grid" in e) != ("net" in e)
+        if e["kind"] == "latent":  # the decoder's values, float16 RGB, as the Python model has them
+            assert len(e["grid"]) == 4 * (nu * nv * nw * 3 * 2) // 3 and e["grid"] == grid_b64(nets[e["name"]])
+            assert e["post"][3] == float(nets[e["name"]].mean_cos)
+            assert e["live_psnr_db"] >= DECODER_DB  # the thumbnail from the grid against the decoder's
+        else:
+            assert len(e["net"]) < 12_500  # 2,259 weights + 8 post values, float32, base64
     assert data["live"]["resolution"] == 96 and len(data["live"]["environment"]["directions"]) == 16
     assert len(data["live"]["quick"]["directions"]) == 4
     assert data["live"]["fine"] == live_lights(default_envmap(), 128)  # dark regions of the cut are dropped
 
 
 def test_live_view_matches_the_python_render(page, site, nets):
-    """Every entry kind: the page's float target against render_live of the same scene."""
+    """Every entry kind: the page's float target against render_live of the same scene (a latent
+    through its decoded grid, a mainNet entry through its network evaluated per pixel)."""
     names = [e["name"] for e in site[2]["entries"]]
     dbs = {}
     for name in names:
@@ -129,6 +156,34 @@ def test_live_view_matches_the_python_render(page, site, nets):
         dbs[name], _ = compare(page, nets[name])
     assert page.errors == []
     print("live view vs Python (dB):", {k: round(v, 1) for k, v in dbs.items()})
+
+
+def test_latent_live_view_is_its_decoder(page, site, archive, nets):
+    """A latent's live view against the entry's own decoder (what brdfz decode gives) evaluated at
+    every pixel for every light: close, where the hyperNet's mainNet the page used to show is not."""
+    latents = [e for e in archive.entries if e.kind == "latent"]
+    assert {"ggx-red-corrected", rgl_latent(archive)} <= {e.name for e in latents}
+    assert nets["cardboard-latent"].mean_cos and not np.all(nets["ggx-red-corrected"].gain == 1)
+    page.js("window.savedFine = LIVE.fine; LIVE.fine = null")  # the full frame's 16 lights, not 113
+    try:
+        dbs, old = {}, {}
+        for e in latents:
+            page.select(e.name)
+            st = page.state()
+            assert st["drawn"]["lights"] == "environment" and st["drawn"]["a"] == e.name
+            img = page.linear()
+            inside = img[..., 3] > 0
+            dec = render_live(entry_decoder(e, archive), lights(st), st["rotation"], img.shape[0])
+            dbs[e.name] = psnr(dec, img[..., :3].astype(np.float64), inside)
+            old[e.name] = psnr(dec, render_live(GridNet(entry_net(e, archive)), lights(st), st["rotation"],
+                                                img.shape[0]), inside)
+    finally:
+        page.js("LIVE.fine = window.savedFine")
+    print("latent live view vs its decoder (dB):", {k: round(v, 1) for k, v in dbs.items()},
+          "the hyperNet's mainNet on the grid:", {k: round(v, 1) for k, v in old.items()})
+    assert min(dbs.values()) >= DECODER_DB, dbs
+    assert max(old.values()) < DECODER_DB, old  # each would fail through the hyperNet's mainNet
+    assert page.errors == []
 
 
 def test_drag_rotates_the_lights(page, nets):
@@ -183,7 +238,8 @@ def test_exposure_changes_the_picture_not_the_radiance(page):
 
 
 @pytest.mark.parametrize("log", [False, True])
-def test_polar_plot_values_are_the_networks(page, nets, log):
+def test_polar_plot_values_are_the_grids(page, archive, nets, log):
+    """A latent's plot reads its decoded grid (what the sphere renders), a mainNet entry's its network."""
     page.select("ggx-red-corrected")
     page.compare("ggx-red-mainnet")
     plot = page.polar(30, log=log)
@@ -196,15 +252,25 @@ def test_polar_plot_values_are_the_networks(page, nets, log):
         np.testing.assert_allclose(got, want, rtol=2e-4, atol=1e-6 * want.max())
         assert want.max() > 0
         assert got[np.array(plot["theta_o_deg"]) == 30].max() > got[np.array(plot["theta_o_deg"]) == -30].max()
+    # the grid, not the decoder: they differ by more than the tolerance between the grid's nodes
+    dec = entry_decoder(next(e for e in archive.entries if e.name == "ggx-red-corrected"), archive).fr(wi, wo)
+    assert np.max(np.abs(np.array(plot["series"][0]["fr"]) - dec)) > 1e-2 * dec.max()
     page.compare(None)
 
 
-def test_slice_values_are_the_networks(page, nets):
+def test_slice_values_are_the_grids(page, archive, nets):
+    """The slice of an analytic latent and of the RGL latent (mean-cos form) against their grids."""
+    rgl = rgl_latent(archive)
     page.select("ggx-blue-gloss")
+    page.compare(rgl)
     sl = page.slice(45)
     assert sl["phi_d_deg"] == 45 and sl["n"] == 90
+    assert [s["name"] for s in sl["series"]] == ["ggx-blue-gloss", rgl]
     th, td, pd = slice_angles(90, 45)
-    got = np.array(sl["series"][0]["fr"]).reshape(-1, 3)
-    want = nets["ggx-blue-gloss"].brdf(th, td, pd)
-    np.testing.assert_allclose(got, want, rtol=2e-4, atol=1e-6 * want.max())
+    for s in sl["series"]:
+        got = np.array(s["fr"]).reshape(-1, 3)
+        want = nets[s["name"]].brdf(th, td, pd)
+        np.testing.assert_allclose(got, want, rtol=2e-4, atol=1e-6 * want.max())
+        assert want.max() > 0
+    page.compare(None)
     assert page.errors == []

@@ -3,16 +3,17 @@
 The page maps the latent entries of one model in 2-D (the first two principal components of their
 latents; the paper's Fig. 20), each as a small rendered sphere framed in the colour of its energy
 (maximum directional albedo, ``albedo``); mainNet entries (no latent) sit in a strip below the map.
-Clicking an entry opens it live (``brdfz.edit.viewer``): a WebGL2 sphere that its mainNet lights
-from the environment or a point light, the incidence-plane polar plot and the (theta_h, theta_d)
+Clicking an entry opens it live (``brdfz.edit.viewer``): a WebGL2 sphere of the entry lit by the
+environment or a point light, the incidence-plane polar plot and the (theta_h, theta_d)
 slice, alone or against a second entry, its nearest entries (latent distance, or rendering PSNR
 for mainNet entries) and a slider that blends it with a neighbour through precomputed steps of the
 latent interpolation.
 
 Computed here, once: the thumbnails (point evaluations of each decoder: 48 x 48 under 8 lights,
 about 9,700 points), the blend steps (32 x 32: about 4,300), the albedo quadrature (2,304 points)
-and each entry's mainNet for the page (2,259 weights; for a latent, one hyperNet call). The page
-evaluates those networks itself, so nothing else is precomputed. The data sit in index.html (one
+and what the page evaluates live: a latent's decoded values on the page's feature grid (7,680
+decoder points, float16) or a mainNet entry's own network (2,259 weights, which the page evaluates
+itself). The data sit in index.html (one
 JSON block, with the page's script and shaders), the images in thumbs/ and steps/.
 """
 
@@ -27,12 +28,15 @@ from importlib import resources
 
 import numpy as np
 
-from ..errors import BrdfzError, ModelError, OutputExistsError
+from ..errors import BrdfzError, OutputExistsError
 from .albedo import directional_albedo
 from .mix import blend
 from .neighbours import nearest
 from .render import THUMB_LIGHTS, THUMB_RESOLUTION, PointSphere, rendering_psnr, thumbnail_png
-from .viewer import FINE_FACTOR, LIVE_GRID, LIVE_LIGHTS, LIVE_RESOLUTION, entry_net, live_lights, packed_b64, point_lights
+from .viewer import (
+    DECODED_GRID, FINE_FACTOR, LIVE_GRID, LIVE_LIGHTS, LIVE_RESOLUTION, entry_view, grid_b64, live_lights, packed_b64,
+    point_lights, post_values,
+)
 
 MARKER = ".brdfz-explorer"
 STEP_RESOLUTION = 32
@@ -137,13 +141,10 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
     step_scene = PointSphere(envmap, settings.step_resolution, settings.lights)
     images, albedo, nets, fidelity = [], [], [], {}
     for i, e in enumerate(entries):
-        try:
-            net = entry_net(e, archive)
-        except ModelError:  # a latent of a model without a hyperNet: shown, not live
-            net = None
+        net = entry_view(e, archive, space)
         brdf = space.entry_brdf(e) if e.kind == "latent" else net.brdf
         images.append(scene.render(brdf))
-        if e.kind == "latent" and net is not None:
+        if e.kind == "latent":  # what the page shows (the decoded grid) against the decoder per pixel
             fidelity[i] = rendering_psnr(images[-1], scene.render(net.brdf), scene.mask)
         albedo.append(directional_albedo(brdf))
         nets.append(net)
@@ -180,12 +181,14 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
             neigh = [{"index": j, "distance": None, "psnr_db": round(float(p), 2)}
                      for p, j in ps[:min(settings.neighbours, n - 1)]]
         a = albedo[i]
-        net64, groups = packed_b64(nets[i]) if nets[i] is not None else (None, None)
         item = {"name": e.name, "kind": e.kind, "albedo_max": round(a.max, 4),
                 "albedo_mean": round(a.mean_luminance, 4), "thumb": f"thumbs/{i:04d}.png",
                 "neighbours": neigh, "source_file": e.metadata.get("source_file", ""),
-                "net": net64, "groups": groups,
-                "net_source": nets[i].source if nets[i] is not None else "nothing live (its model has no hyperNet)"}
+                "net_source": nets[i].source}
+        if e.kind == "latent":
+            item.update({"grid": grid_b64(nets[i]), "post": post_values(nets[i])})
+        else:
+            item["net"], item["groups"] = packed_b64(nets[i])
         if e.kind == "latent":
             li = lat.index(i)
             item.update({"x": round(float(xy[li, 0]), 5), "y": round(float(xy[li, 1]), 5),
@@ -195,6 +198,7 @@ def build_site_data(entries, space, settings: ExploreSettings, envmap=None, prog
         items.append(item)
     live = {"resolution": settings.live_resolution, "environment": live_lights(envmap, settings.live_lights),
             "quick": live_lights(envmap, max(1, settings.live_lights // 4)), "grid": list(LIVE_GRID),
+            "decoded_grid": list(DECODED_GRID),
             "fine": live_lights(envmap, min(1024, settings.live_lights * FINE_FACTOR)) if settings.live_fine else None,
             "point": point_lights(), "exposure": round(exposure, 6), "point_exposure": 1.0}
     data = {"library": os.path.basename(library), "model": space.name if space else "", "count": n,

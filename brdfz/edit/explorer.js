@@ -1,6 +1,8 @@
 "use strict";
-// brdfz explorer: the library map, and every entry live: a WebGL2 sphere evaluated by the entry's
-// mainNet, the incidence-plane polar plot and the (theta_h, theta_d) slice, one entry or two.
+// brdfz explorer: the library map, and every entry live: a WebGL2 sphere of the entry (a latent: its
+// decoder's values on a feature grid, shipped in the page; a mainNet entry: its own network, on a
+// grid computed on the GPU), the incidence-plane polar plot and the (theta_h, theta_d) slice, one
+// entry or two.
 // DATA (the JSON block) and the shader sources (script tags) are written by brdfz explore.
 
 const DATA = JSON.parse(document.getElementById("data").textContent);
@@ -13,15 +15,36 @@ let selected = -1, target = -1, compare = -1;
 function fmt(x, d) { return (x === null || x === undefined) ? "-" : (x === Infinity ? "inf" : Number(x).toFixed(d)); }
 function $(id) { return document.getElementById(id); }
 
-// --- the networks, on the CPU (plots) ------------------------------------------------------------
+// --- what each entry is, on the CPU (plots) ------------------------------------------------------
 
-function decodeNet(e) {
-  if (!e.net) return null;
-  const bin = atob(e.net), bytes = new Uint8Array(bin.length);
+function bytesOf(b64) {
+  const bin = atob(b64), bytes = new Uint8Array(bin.length);
   for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
-  return { P: new Float32Array(bytes.buffer), groups: e.groups };
+  return bytes;
 }
-const NETS = E.map(decodeNet);
+
+function halfToFloat(h) {
+  const s = (h & 0x8000) ? -1 : 1, e = (h >> 10) & 0x1f, m = h & 0x3ff;
+  if (e === 0) return s * m * Math.pow(2, -24);
+  if (e === 31) return m ? NaN : s * Infinity;
+  return s * (1 + m / 1024) * Math.pow(2, e - 15);
+}
+
+// a mainNet entry: its packed network; a latent: its decoded grid (float16 RGB, u fastest, then v,
+// then w), which the texture gets as it is and the plots read as the texture unit does
+function decodeEntry(e) {
+  if (e.net) {
+    const P = new Float32Array(bytesOf(e.net).buffer), o = P.length - 8;
+    return { P, groups: e.groups, post: Array.from(P.subarray(o, o + 4)), shift: Array.from(P.subarray(o + 4, o + 7)) };
+  }
+  if (e.grid) {
+    const halves = new Uint16Array(bytesOf(e.grid).buffer), table = new Float64Array(halves.length);
+    for (let k = 0; k < halves.length; k++) table[k] = halfToFloat(halves[k]);
+    return { halves, table, size: LIVE.decoded_grid, post: e.post, shift: [0, 0, 0] };
+  }
+  return null;
+}
+const NETS = E.map(decodeEntry);
 
 function expm1(v) { return Math.expm1(v); }
 
@@ -44,9 +67,46 @@ function featuresOfAngles(th, td, pd) {
   return [Math.sqrt(Math.max(th, 0) / (Math.PI / 2)), td / (Math.PI / 2), Math.sin(2 * pd), Math.cos(2 * pd)];
 }
 
-// the packed network (viewer.py's layout) on features x; post-step with cos theta_i, cos theta_o
-function evalPacked(net, x, ci, co) {
+// the decoded grid at features x, trilinear as the sphere's texture unit reads it (viewer.py's
+// grid_lookup): node i of NU at texel centre i, clamped in u and v, phi_d periodic
+function gridMapped(view, x) {
+  const [NU, NV, NW] = view.size, T = view.table;
+  const fu = x[0] * (NU - 1), fv = x[1] * (NV - 1);
+  let w = Math.atan2(x[2], x[3]) / (2 * Math.PI);
+  if (w < 0) w += 1;
+  const fw = w * NW;
+  const i0 = Math.min(Math.max(Math.floor(fu), 0), NU - 2), j0 = Math.min(Math.max(Math.floor(fv), 0), NV - 2);
+  const a = Math.min(Math.max(fu - i0, 0), 1), b = Math.min(Math.max(fv - j0, 0), 1);
+  const kf = Math.floor(fw), c = fw - kf, k0 = ((kf % NW) + NW) % NW, k1 = (k0 + 1) % NW;
+  const y = [0, 0, 0];
+  for (const [di, wa] of [[0, 1 - a], [1, a]]) for (const [dj, wb] of [[0, 1 - b], [1, b]])
+    for (const [k, wc] of [[k0, 1 - c], [k1, c]]) {
+      const o = 3 * ((k * NV + j0 + dj) * NU + i0 + di), wt = wa * wb * wc;
+      y[0] += wt * T[o]; y[1] += wt * T[o + 1]; y[2] += wt * T[o + 2];
+    }
+  return y;
+}
+
+// spec section 10's output mapping, then the entry's mean-cos form and gain (post: gain rgb, flag)
+function postStep(y, view, ci, co) {
+  const out = [0, 0, 0];
+  for (let c = 0; c < 3; c++) {
+    let v = 0.15 * (y[c] + view.shift[c]);
+    for (let k = 0; k < 4; k++) v = expm1(v);
+    if (view.post[3] > 0.5) v /= Math.max(0.5 * (ci + co), 1e-3);
+    out[c] = v * view.post[c];
+  }
+  return out;
+}
+
+// an entry's f_r at features x with cos theta_i, cos theta_o
+function evalEntry(view, x, ci, co) {
   if (ci <= 0 || co <= 0) return [0, 0, 0];
+  return postStep(view.table ? gridMapped(view, x) : packedMapped(view, x), view, ci, co);
+}
+
+// the packed network (viewer.py's layout) on features x: its mapped output
+function packedMapped(net, x) {
   const P = net.P, G = net.groups;
   let a = new Float64Array(4 * G[0]);
   a.set(x);
@@ -67,22 +127,14 @@ function evalPacked(net, x, ci, co) {
     }
     a = b;
   }
-  const gain = P.subarray(4 * off, 4 * off + 4), shift = P.subarray(4 * off + 4, 4 * off + 8);
-  const out = [0, 0, 0];
-  for (let c = 0; c < 3; c++) {
-    let v = 0.15 * (a[c] + shift[c]);
-    for (let k = 0; k < 4; k++) v = expm1(v);
-    if (gain[3] > 0.5) v /= Math.max(0.5 * (ci + co), 1e-3);
-    out[c] = v * gain[c];
-  }
-  return out;
+  return [a[0], a[1], a[2]];
 }
 
-function frDirs(net, wi, wo) { return evalPacked(net, features(wi, wo), wi[2], wo[2]); }
+function frDirs(view, wi, wo) { return evalEntry(view, features(wi, wo), wi[2], wo[2]); }
 
-function frAngles(net, th, td, pd) {
+function frAngles(view, th, td, pd) {
   const a = Math.cos(th) * Math.cos(td), b = Math.sin(th) * Math.sin(td) * Math.cos(pd);
-  return evalPacked(net, featuresOfAngles(th, td, pd), a - b, a + b);
+  return evalEntry(view, featuresOfAngles(th, td, pd), a - b, a + b);
 }
 
 function lum(f) { return LUMA[0] * f[0] + LUMA[1] * f[1] + LUMA[2] * f[2]; }
@@ -127,8 +179,8 @@ function initLive() {
   // float32 grids need the linear-filtering extension; half floats always filter
   const f32 = !!gl.getExtension("OES_texture_float_linear");
   const maxVec4 = Math.floor(gl.getParameter(gl.MAX_UNIFORM_BLOCK_SIZE) / 16);
-  NETS.forEach((n, i) => { if (n && (n.P.length / 4 > maxVec4 || n.groups.length > 9 || Math.max(...n.groups) > 16)) NETS[i] = null; });
-  const np = Math.max(1, ...NETS.map(n => n ? n.P.length / 4 : 0));
+  NETS.forEach((n, i) => { if (n && n.P && (n.P.length / 4 > maxVec4 || n.groups.length > 9 || Math.max(...n.groups) > 16)) NETS[i] = null; });
+  const np = Math.max(1, ...NETS.map(n => n && n.P ? n.P.length / 4 : 0));
   const maxl = Math.max(1, LIVE.environment.directions.length, LIVE.quick.directions.length, LIVE.point.directions.length);
   const vs = $("quad-vert").textContent.trim();
   live.table = program(gl, vs, shaderSource("table-frag", `#define NP ${np}\n`));
@@ -139,11 +191,9 @@ function initLive() {
   live.ubo = gl.createBuffer();
   gl.bindBuffer(gl.UNIFORM_BUFFER, live.ubo);
   gl.bufferData(gl.UNIFORM_BUFFER, np * 16, gl.DYNAMIC_DRAW);
-  const [NU, NV, NW] = LIVE.grid;
   live.grids = [0, 1].map(() => {
     const t = gl.createTexture();
     gl.bindTexture(gl.TEXTURE_3D, t);
-    gl.texImage3D(gl.TEXTURE_3D, 0, f32 ? gl.RGBA32F : gl.RGBA16F, NU, NV, NW, 0, gl.RGBA, f32 ? gl.FLOAT : gl.HALF_FLOAT, null);
     gl.texParameteri(gl.TEXTURE_3D, gl.TEXTURE_MIN_FILTER, gl.LINEAR);
     gl.texParameteri(gl.TEXTURE_3D, gl.TEXTURE_MAG_FILTER, gl.LINEAR);
     gl.texParameteri(gl.TEXTURE_3D, gl.TEXTURE_WRAP_S, gl.CLAMP_TO_EDGE);
@@ -151,8 +201,10 @@ function initLive() {
     gl.texParameteri(gl.TEXTURE_3D, gl.TEXTURE_WRAP_R, gl.REPEAT);  // phi_d is periodic
     return t;
   });
+  live.f32 = f32;
   live.gridFormat = f32 ? "RGBA32F" : "RGBA16F";
   live.gridOf = [-1, -1];
+  live.gridSize = [LIVE.grid, LIVE.grid];
   live.gridMs = [];
   live.gridFbo = gl.createFramebuffer();
   const target = () => {
@@ -191,10 +243,24 @@ function initLive() {
   canvas.addEventListener("pointercancel", stop);
 }
 
-// entry i's mainNet on its feature grid, into grid texture ``slot`` (once per entry and slot)
+// entry i's feature grid into grid texture ``slot`` (once per entry and slot): a latent's decoded
+// grid as it is in the page; a mainNet entry's network evaluated on the GPU
 function ensureGrid(slot, i) {
   if (live.gridOf[slot] === i) return;
-  const gl = live.gl, [NU, NV, NW] = LIVE.grid, t0 = performance.now();
+  const gl = live.gl, t0 = performance.now();
+  if (NETS[i].table) {
+    const [NU, NV, NW] = NETS[i].size;
+    gl.bindTexture(gl.TEXTURE_3D, live.grids[slot]);
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    gl.texImage3D(gl.TEXTURE_3D, 0, gl.RGB16F, NU, NV, NW, 0, gl.RGB, gl.HALF_FLOAT, NETS[i].halves);
+    live.gridOf[slot] = i;
+    live.gridSize[slot] = NETS[i].size;
+    live.gridMs.push(performance.now() - t0);
+    return;
+  }
+  const [NU, NV, NW] = LIVE.grid, f32 = live.f32;
+  gl.bindTexture(gl.TEXTURE_3D, live.grids[slot]);
+  gl.texImage3D(gl.TEXTURE_3D, 0, f32 ? gl.RGBA32F : gl.RGBA16F, NU, NV, NW, 0, gl.RGBA, f32 ? gl.FLOAT : gl.HALF_FLOAT, null);
   const buf = new Float32Array(live.np * 4);
   buf.set(NETS[i].P);
   gl.bindBuffer(gl.UNIFORM_BUFFER, live.ubo);
@@ -217,6 +283,7 @@ function ensureGrid(slot, i) {
   }
   gl.bindFramebuffer(gl.FRAMEBUFFER, null);
   live.gridOf[slot] = i;
+  live.gridSize[slot] = LIVE.grid;
   live.gridMs.push(performance.now() - t0);
 }
 
@@ -259,10 +326,7 @@ function drawPlots() {
   live.marks.plots = performance.now();
 }
 
-function postOf(i) {
-  const P = NETS[i].P, o = P.length - 8;
-  return [P[o], P[o + 1], P[o + 2], P[o + 3]];
-}
+function postOf(i) { return NETS[i].post; }
 
 function liveEntries() {
   const view = compare >= 0 ? live.view : 0;
@@ -271,7 +335,7 @@ function liveEntries() {
 
 // one pass of the sphere shader into ``fbo`` at R x R with lights [first, first + count) of ``lights``
 function spherePass(fbo, R, lights, first, count) {
-  const gl = live.gl, [view, a, b] = liveEntries(), [NU, NV, NW] = LIVE.grid, P = live.prog;
+  const gl = live.gl, [view, a, b] = liveEntries(), P = live.prog;
   gl.useProgram(P);
   gl.bindVertexArray(live.vao);
   gl.bindFramebuffer(gl.FRAMEBUFFER, fbo);
@@ -283,7 +347,8 @@ function spherePass(fbo, R, lights, first, count) {
   gl.uniform1i(u("uTableB"), 1);
   gl.uniform4fv(u("uPostA"), postOf(a));
   gl.uniform4fv(u("uPostB"), postOf(b));
-  gl.uniform3f(u("uSize"), NU, NV, NW);
+  gl.uniform3fv(u("uSizeA"), live.gridSize[0]);
+  gl.uniform3fv(u("uSizeB"), live.gridSize[view > 0 ? 1 : 0]);
   gl.uniform1i(u("uView"), view);
   gl.uniform1i(u("uNumLights"), count);
   const dirs = new Float32Array(4 * live.maxl), irr = new Float32Array(4 * live.maxl);
@@ -308,9 +373,9 @@ function finish(t0, set, n, R, quick) {
   live.drawn = { a: E[a].name, b: E[b].name, view, mode: live.mode, lights: set, n_lights: n,
                  resolution: R, quick: !!quick, yaw: live.yaw, pitch: live.pitch, ms };
   live.log.push({ entry: E[a].name, lights: set, quick: !!quick, ms: Math.round(ms * 10) / 10, grids: live.gridMs.length });
-  const [NU, NV, NW] = LIVE.grid;
+  const grid = NETS[a].table ? `${NETS[a].size.join("x")} RGB16F (decoded)` : `${LIVE.grid.join("x")} ${live.gridFormat} (its network)`;
   $("livenote").textContent = `last frame ${ms.toFixed(0)} ms: ${n} light${n > 1 ? "s" : ""}, ` +
-    `${R}x${R} pixels${quick ? " (quick frame)" : ""}; grid ${NU}x${NV}x${NW} ${live.gridFormat}`;
+    `${R}x${R} pixels${quick ? " (quick frame)" : ""}; grid ${grid}`;
 }
 
 function drawLive(quick) {
@@ -618,9 +683,9 @@ function select(i) {
   $("open").value = String(i);
   const warn = e.albedo_max > 1 ? ' <span class="warn">(&gt; 1: reflects more than it receives)</span>' : "";
   const fid = e.live_psnr_db === undefined ? "" :
-    `<br>live view vs the decoded entry: <b>${fmt(e.live_psnr_db, 1)} dB</b>` +
+    `<br>decoded grid vs the decoder per pixel: <b>${fmt(e.live_psnr_db, 1)} dB</b>` +
     (e.live_psnr_db < 30 ? ' <span class="warn">(visibly different: the map\'s thumbnail is the decoded entry)</span>' : "") +
-    ` <span class="help" title="PSNR of the thumbnail sphere rendered with the network the live view and the plots use (the hyperNet's mainNet for this latent) against the same sphere rendered with the entry's own decoder (what brdfz decode gives): ${DATA.render.resolution}x${DATA.render.resolution}, ${DATA.render.lights} median-cut lights of the ${DATA.render.envmap} environment, linear HDR, peak = the decoder image's maximum.">?</span>`;
+    ` <span class="help" title="The live view and the plots read this latent's decoder values on a ${LIVE.decoded_grid.join("x")} grid of the features (sqrt(theta_h / 90\u00b0), theta_d / 90\u00b0, phi_d / 180\u00b0), interpolated trilinearly. This is the PSNR of the thumbnail sphere rendered from that grid against the same sphere with the decoder evaluated at every point (what brdfz decode gives): ${DATA.render.resolution}x${DATA.render.resolution}, ${DATA.render.lights} median-cut lights of the ${DATA.render.envmap} environment, linear HDR, peak = the decoder image's maximum.">?</span>`;
   $("selected-info").innerHTML = `${e.kind} entry; shown by ${e.net_source}${fid}<br>
     max directional albedo ${fmt(e.albedo_max, 3)}${warn}, mean (luminance) ${fmt(e.albedo_mean, 3)}` +
     (e.kind === "latent" ? `<br>map position (PCA) (${fmt(e.x, 3)}, ${fmt(e.y, 3)})` : "");

@@ -1,9 +1,10 @@
 #version 300 es
 // The explorer's live sphere: linear radiance of one or two entries under directional lights,
 // written to a float target (the tone map is a second pass, so exposure changes cost nothing).
-// f_r comes from each entry's feature grid (table_frag.glsl: its mainNet evaluated on the GPU),
-// interpolated trilinearly at the features of (wi, wo), then spec section 10's output mapping and
-// the entry's gain and mean-cos form; 0 below the horizon.
+// f_r comes from each entry's feature grid (a latent's decoded values, uploaded from the page; a
+// mainNet entry's network evaluated on the GPU by table_frag.glsl), interpolated trilinearly at the
+// features of (wi, wo), then spec section 10's output mapping and the entry's gain and mean-cos
+// form; 0 below the horizon. The two grids may differ in size.
 precision highp float;
 precision highp int;
 precision highp sampler3D;
@@ -12,7 +13,8 @@ uniform sampler3D uTableA;
 uniform sampler3D uTableB;
 uniform vec4 uPostA;          // gain rgb, mean-cos flag
 uniform vec4 uPostB;
-uniform vec3 uSize;           // NU, NV, NW of the grids
+uniform vec3 uSizeA;          // NU, NV, NW of each grid
+uniform vec3 uSizeB;
 uniform int uView;            // 0 A, 1 B, 2 split (A left, B right), 3 |A - B|
 uniform int uNumLights;
 uniform vec4 uDir[MAXL];      // world directions towards the lights
@@ -50,7 +52,7 @@ vec4 features(vec3 wi, vec3 wo) {
 }
 
 // the grid's texture coordinates of features x: node i of NU at (i + 0.5) / NU; phi_d wraps
-vec3 gridCoord(vec4 x) {
+vec3 gridCoord(vec4 x, vec3 uSize) {
     float w = atan(x.z, x.w) / 6.283185307179586;       // phi_d / pi, from (sin 2 phi_d, cos 2 phi_d)
     w = w < 0.0 ? w + 1.0 : w;
     return vec3((x.x * (uSize.x - 1.0) + 0.5) / uSize.x, (x.y * (uSize.y - 1.0) + 0.5) / uSize.y,
@@ -83,10 +85,11 @@ void main() {
         if (ci <= 0.0 || wol.z <= 0.0) continue;            // below the horizon: f_r = 0
         vec3 wil = vec3(dot(t, wl), dot(bt, wl), ci);
         vec3 e = ci * uIrr[l].rgb;
-        vec3 g = gridCoord(features(wil, wol));
-        if (useB) L += post(texture(uTableB, g).rgb, uPostB, wil, wol) * e;
-        else L += post(texture(uTableA, g).rgb, uPostA, wil, wol) * e;
-        if (uView == 3) L2 += post(texture(uTableB, g).rgb, uPostB, wil, wol) * e;
+        vec4 x = features(wil, wol);
+        vec3 ga = gridCoord(x, uSizeA), gb = gridCoord(x, uSizeB);
+        if (useB) L += post(texture(uTableB, gb).rgb, uPostB, wil, wol) * e;
+        else L += post(texture(uTableA, ga).rgb, uPostA, wil, wol) * e;
+        if (uView == 3) L2 += post(texture(uTableB, gb).rgb, uPostB, wil, wol) * e;
     }
     outColor = vec4(uView == 3 ? abs(L - L2) : L, 1.0);
 }

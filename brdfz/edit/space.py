@@ -66,10 +66,7 @@ class LatentSpace:
         if z.size != self.latent_dim:
             raise BrdfzError(f"latent of {z.size} values for model {self.name} ({self.latent_dim}-D)")
         th, td, pd = (np.asarray(a, np.float64).ravel() for a in np.broadcast_arrays(theta_h, theta_d, phi_d))
-        y = np.empty((th.size, 3))
-        for s in range(0, th.size, CHUNK):
-            sl = slice(s, s + CHUNK)
-            y[sl] = self._mapped(z, th[sl], td[sl], pd[sl])
+        y = self.mapped(z, th, td, pd)
         if correction is not None:
             y += np.asarray(correction, np.float64)[3:]
         with np.errstate(over="ignore"):
@@ -81,6 +78,23 @@ class LatentSpace:
             out *= np.exp(np.asarray(correction, np.float64)[:3])
         out[(ci <= 0) | (co <= 0)] = 0.0
         return out
+
+    def mapped(self, z, theta_h, theta_d, phi_d) -> np.ndarray:
+        """(N, 3) the decoder's raw (mapped) output for latent z, before any correction."""
+        z = np.asarray(z, np.float32).reshape(-1)
+        if z.size != self.latent_dim:
+            raise BrdfzError(f"latent of {z.size} values for model {self.name} ({self.latent_dim}-D)")
+        th, td, pd = (np.asarray(a, np.float64).ravel() for a in np.broadcast_arrays(theta_h, theta_d, phi_d))
+        y = np.empty((th.size, 3))
+        for s in range(0, th.size, CHUNK):
+            sl = slice(s, s + CHUNK)
+            y[sl] = self._mapped(z, th[sl], td[sl], pd[sl])
+        return y
+
+    def unmap(self, y) -> np.ndarray:
+        """Mapped values -> f_r (1/sr), the model's own value mapping (as decoding applies it)."""
+        with np.errstate(over="ignore"):
+            return np.asarray(self._unmap(y), np.float64)
 
     def brdf(self, z, mean_cos: bool = False, correction=None):
         """The material of latent ``z`` as a function (theta_h, theta_d, phi_d) -> (N, 3) f_r."""

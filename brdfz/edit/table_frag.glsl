@@ -1,10 +1,11 @@
 #version 300 es
-// One entry's mainNet on a grid of its own input features: texel (i, j) of layer k holds the mapped
-// output y (plus the entry's mapped offset) at x = (i / (NU-1), j / (NV-1), sin 2 pi k/NW, cos 2 pi k/NW),
-// i.e. sqrt(theta_h / (pi/2)), theta_d / (pi/2), sin 2 phi_d, cos 2 phi_d. Written once per entry;
-// the sphere (live_frag.glsl) interpolates it. One shader for every entry: the weights sit in a
-// uniform block, packed by brdfz/edit/viewer.py (per layer, per 4 outputs: a bias vec4, then one
-// mat4 per 4 inputs; then (gain, mean-cos flag) and (offset, 0)); another entry uploads its weights.
+// A mainNet entry's network on a grid of its own input features (a latent's grid comes decoded in
+// the page): texel (i, j) of layer k holds the mapped output y (plus the entry's mapped offset) at
+// x = (i / (NU-1), j / (NV-1), sin 2 pi k/NW, cos 2 pi k/NW), i.e. sqrt(theta_h / (pi/2)),
+// theta_d / (pi/2), sin 2 phi_d, cos 2 phi_d. Written once per entry; the sphere (live_frag.glsl)
+// interpolates it. One shader for every entry: the weights sit in a uniform block, packed by
+// brdfz/edit/viewer.py (per layer, per 4 outputs: a bias vec4, then one mat4 per 4 inputs; then
+// (gain, mean-cos flag) and (offset, 0)); another entry uploads its weights.
 precision highp float;
 precision highp int;
 

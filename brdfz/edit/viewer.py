@@ -1,16 +1,26 @@
-"""The explorer's live view: each entry's mainNet as the page evaluates it, and the page's scene in numpy.
+"""The explorer's live view: what the page evaluates for each entry, and the page's scene in numpy.
 
-Every entry is shown through one mainNet (spec/FORMAT.md section 10) plus an optional per-channel
-post-step: a mainNet entry is its own stored network; a latent entry is the hyperNet's mainNet for
-its latent (``brdfz.runtime.mainnet.hypernet_layers``: one ONNX call, no fine-tuning), followed by
-the entry's decoding options exactly as ``brdfz decode`` applies them to the decoder's output
-(mapped offset, then the mean-cos division, then the gain). So the page needs 2,259 weights per
-entry, never the 400-wide decoder.
+A **mainnet entry** reaches the page as its own stored network (spec/FORMAT.md section 10, 2,259
+weights), which the page evaluates on the GPU on a feature grid (``LIVE_GRID``) once per entry. A
+**latent entry** reaches it as its own decoder's values (ONNX Runtime, exactly what ``brdfz
+decode`` computes) on a coarser feature grid (``DECODED_GRID``), shipped as float16 and uploaded as
+the same kind of 3-D texture; no network of its own is evaluated in the browser. Either way the
+page then reads a grid of mapped values (the decoder's or the network's output plus the entry's
+mapped offset) trilinearly and applies the post-step: spec section 10's output mapping, then the
+entry's mean-cos division and per-channel gain, as ``brdfz decode`` applies a latent entry's
+decoding options. The polar plot and the slice read the same grid for a latent entry, and the
+network itself for a mainnet entry.
+
+A latent is shown by its decoder, not by the hyperNet's mainNet for its latent: the hyperNet (a
+distillation of the decoder) renders 15-42 dB from the decoder on real entries, the decoded grid
+above 50 dB (docs/explorer.md).
 
 The weights travel packed for the fragment shader: each layer, its widths padded to multiples of
 4, as 4-output groups, each group one bias vec4 then one mat4 (4 column vec4s) per 4 inputs, so the
 shader does only vec4 and mat4 arithmetic with no dynamic component indexing. Two vec4s follow the
-layers: (gain rgb, mean_cos flag) and (mapped offset rgb, 0).
+layers: (gain rgb, mean_cos flag) and (mapped offset rgb, 0). A decoded grid travels as float16
+RGB, the u (theta_h) index fastest, then v, then w (the texture's layer), with (gain rgb, mean_cos
+flag) beside it.
 
 The scene (the page's WebGL2 view and :func:`render_live` here): the orthographic sphere of
 ``brdfz.bench.render`` (camera at world -X looking at +X, image up +Z, image right -Y), pixel
@@ -26,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..archive.mainnet import HALF_PI, mainnet_eval, mainnet_features, unmap_output
-from ..geometry import dirs_to_rusinkiewicz
+from ..archive.mainnet import HALF_PI, mainnet_eval, mainnet_features, map_output, unmap_output
+from ..geometry import cos_terms, dirs_to_rusinkiewicz
 
 LIVE_RESOLUTION = 256  # canvas pixels of the live sphere
 LIVE_LIGHTS = 32  # median-cut lights of the environment in the live view's full frame
@@ -36,9 +46,14 @@ FINE_FACTOR = 8  # the page then adds up this many times the lights (256) in bat
 # theta_d/(pi/2), phi_d/pi periodic) and interpolates it: per-pixel network evaluation runs at about
 # 1e5 points/s in software WebGL, too slow for a live 256x256 sphere under 32 lights (1.6M points).
 # A ReLU net is piecewise linear in its features, so trilinear interpolation on its own inputs is
-# close: 47-60 dB against per-pixel evaluation on 5 entries (64 x 32 x 16: 49.5-63 dB for 2.4
-# times the evaluations; docs/explorer.md).
+# close: 50-64 dB against per-pixel evaluation (docs/explorer.md).
 LIVE_GRID = (48, 24, 12)
+# A latent entry's decoded values travel in the page, so their grid is sized for the page's size
+# budget: 7,680 nodes are 61 KB per entry as base64 float16 (4.9 MB for 80 latents; the network
+# grid's 13,824 would be 8.8 MB). Of the sizes measured around 8,000 nodes it rendered closest to the
+# decoder evaluated per pixel in the worst case, with theta_h resolved finer than phi_d
+# (benchmarks/explorer_live.py; docs/explorer.md).
+DECODED_GRID = (48, 20, 8)
 POINT_LIGHT = np.array([-0.6, -0.5, 0.62])  # point-light mode before any drag: upper left, camera side
 POINT_IRRADIANCE = np.pi  # a white Lambertian (f_r = 1/pi) then shows radiance cos(theta_i)
 
@@ -51,22 +66,24 @@ class LiveNet:
     gain: np.ndarray  # (3,) linear per-channel factor
     offset: np.ndarray  # (3,) added to the mapped output
     mean_cos: bool  # divide by max(0.5 (cos theta_i + cos theta_o), 1e-3)
-    source: str  # what the network is, for the page
+    source: str  # what the page shows, in its words
 
     def fr(self, wi, wo) -> np.ndarray:
         """(N, 3) f_r at unit directions wi, wo (N, 3) in the local frame (normal +z)."""
         wi = np.asarray(wi, np.float64).reshape(-1, 3)
         wo = np.asarray(wo, np.float64).reshape(-1, 3)
         th, td, pd = dirs_to_rusinkiewicz(wi, wo)
-        return self._post(mainnet_eval(self.layers, mainnet_features(th, td, pd)), wi[:, 2], wo[:, 2])
+        return self._post(self.mapped(th, td, pd), wi[:, 2], wo[:, 2])
 
     def brdf(self, theta_h, theta_d, phi_d) -> np.ndarray:
         """(N, 3) f_r at Rusinkiewicz angles (the form ``PointSphere`` and the albedo take)."""
-        from ..geometry import cos_terms
-
         th, td, pd = (np.asarray(a, np.float64).ravel() for a in np.broadcast_arrays(theta_h, theta_d, phi_d))
         ci, co = cos_terms(th, td, pd)
-        return self._post(mainnet_eval(self.layers, mainnet_features(th, td, pd)), ci, co)
+        return self._post(self.mapped(th, td, pd), ci, co)
+
+    def mapped(self, th, td, pd) -> np.ndarray:
+        """(N, 3) mapped output before the offset."""
+        return mainnet_eval(self.layers, mainnet_features(th, td, pd))
 
     def _post(self, y, ci, co):
         f = unmap_output(np.asarray(y, np.float64) + self.offset)
@@ -77,52 +94,128 @@ class LiveNet:
         return f
 
 
+def grid_nodes(grid):
+    """(theta_h, theta_d, phi_d) (nu*nv*nw,) of the grid's nodes, index order (u, v, w): node (i, j, k)
+    at features sqrt(theta_h/(pi/2)) = i/(nu-1), theta_d/(pi/2) = j/(nv-1), phi_d/pi = k/nw."""
+    nu, nv, nw = (int(g) for g in grid)
+    u, v, w = np.meshgrid(np.arange(nu) / (nu - 1), np.arange(nv) / (nv - 1), np.arange(nw) / nw, indexing="ij")
+    return HALF_PI * u.ravel() ** 2, HALF_PI * v.ravel(), np.pi * w.ravel()
+
+
+def grid_lookup(table: np.ndarray, th, td, pd) -> np.ndarray:
+    """(N, 3) trilinear interpolation of ``table`` (nu, nv, nw, 3) at Rusinkiewicz angles, as the
+    page's texture unit reads it: node i of nu at texel centre i, clamped at the ends of u and v,
+    phi_d periodic with period pi (the features hold 2 phi_d)."""
+    nu, nv, nw = table.shape[:3]
+    fu = np.sqrt(np.clip(th, 0, None) / HALF_PI) * (nu - 1)
+    fv = np.asarray(td) / HALF_PI * (nv - 1)
+    fw = np.mod(pd, np.pi) / np.pi * nw
+    i0 = np.clip(np.floor(fu).astype(int), 0, nu - 2)
+    j0 = np.clip(np.floor(fv).astype(int), 0, nv - 2)
+    k0 = np.floor(fw).astype(int) % nw
+    a, b = np.clip(fu - i0, 0, 1)[:, None], np.clip(fv - j0, 0, 1)[:, None]
+    c = (fw - np.floor(fw))[:, None]
+    y = 0.0
+    for di, wa in ((0, 1 - a), (1, a)):
+        for dj, wb in ((0, 1 - b), (1, b)):
+            for k, wc in ((k0, 1 - c), ((k0 + 1) % nw, c)):
+                y = y + wa * wb * wc * table[i0 + di, j0 + dj, k]
+    return y
+
+
 class GridNet(LiveNet):
-    """A LiveNet read the page's way: its mapped output tabulated on ``grid`` nodes of the features
-    and interpolated trilinearly (phi_d periodic), then the same post-step."""
+    """A mainNet read the page's way: its mapped output tabulated on ``grid`` nodes of the features
+    (on the GPU, ``table_frag.glsl``) and interpolated trilinearly, then the same post-step."""
 
     def __init__(self, net: LiveNet, grid=LIVE_GRID):
         super().__init__(net.layers, net.gain, net.offset, net.mean_cos, net.source)
-        nu, nv, nw = self.grid = tuple(int(g) for g in grid)
-        u, v, w = np.meshgrid(np.arange(nu) / (nu - 1), np.arange(nv) / (nv - 1), np.arange(nw) / nw, indexing="ij")
-        x = np.stack([u.ravel(), v.ravel(), np.sin(2 * np.pi * w.ravel()), np.cos(2 * np.pi * w.ravel())], -1)
-        self.table = mainnet_eval(net.layers, x.astype(np.float32)).astype(np.float64).reshape(nu, nv, nw, 3)
+        self.grid = tuple(int(g) for g in grid)
+        x = mainnet_features(*grid_nodes(self.grid))
+        self.table = mainnet_eval(net.layers, x).astype(np.float64).reshape(*self.grid, 3)
+
+    def mapped(self, th, td, pd) -> np.ndarray:
+        return grid_lookup(self.table, th, td, pd)
+
+
+class DecodedGrid(LiveNet):
+    """A latent entry as the page shows it: at ``grid`` nodes, its decoder's output plus the entry's
+    mapped offset, unmapped with its model's own value mapping (``LatentSpace``: what ``brdfz
+    decode`` computes) and mapped back to spec section 10's units (the page's one output mapping;
+    the identity for the shipped models), rounded to float16 as the page gets it; read trilinearly,
+    then the unmap, the mean-cos form and the gain."""
+
+    def __init__(self, space, z, correction=None, mean_cos=False, grid=DECODED_GRID):
+        gain, offset = np.ones(3), np.zeros(3)
+        if correction is not None:
+            c = np.asarray(correction, np.float64)
+            gain, offset = np.exp(c[:3]), c[3:6]
+        self.grid = tuple(int(g) for g in grid)
+        with np.errstate(over="ignore"):
+            y = map_output(space.unmap(space.mapped(z, *grid_nodes(self.grid)) + offset))
+        lim = float(np.finfo(np.float16).max)
+        self.table = np.clip(y, -lim, lim).astype(np.float16).reshape(*self.grid, 3)
+        super().__init__(None, gain, np.zeros(3), bool(mean_cos),
+                         "its decoder's values on a {}x{}x{} feature grid".format(*self.grid))
+
+    def mapped(self, th, td, pd) -> np.ndarray:
+        return grid_lookup(self.table.astype(np.float64), th, td, pd)
+
+
+class DecoderNet(LiveNet):
+    """A latent entry as ``brdfz decode`` gives it: its decoder evaluated at every point (the
+    reference the page's decoded grid is measured against)."""
+
+    def __init__(self, space, z, correction=None, mean_cos=False):
+        super().__init__(None, np.ones(3), np.zeros(3), bool(mean_cos), "its decoder, per point")
+        self.space, self.z, self.correction = space, np.asarray(z, np.float32), correction
 
     def fr(self, wi, wo) -> np.ndarray:
-        wi = np.asarray(wi, np.float64).reshape(-1, 3)
-        wo = np.asarray(wo, np.float64).reshape(-1, 3)
-        th, td, pd = dirs_to_rusinkiewicz(wi, wo)
-        nu, nv, nw = self.grid
-        fu = np.sqrt(np.clip(th, 0, None) / HALF_PI) * (nu - 1)
-        fv = td / HALF_PI * (nv - 1)
-        fw = np.mod(pd, np.pi) / np.pi * nw
-        i0 = np.clip(np.floor(fu).astype(int), 0, nu - 2)
-        j0 = np.clip(np.floor(fv).astype(int), 0, nv - 2)
-        k0 = np.floor(fw).astype(int) % nw
-        a, b = np.clip(fu - i0, 0, 1)[:, None], np.clip(fv - j0, 0, 1)[:, None]
-        c = (fw - np.floor(fw))[:, None]
-        y = 0.0
-        for di, wa in ((0, 1 - a), (1, a)):
-            for dj, wb in ((0, 1 - b), (1, b)):
-                for k, wc in ((k0, 1 - c), ((k0 + 1) % nw, c)):
-                    y = y + wa * wb * wc * self.table[i0 + di, j0 + dj, k]
-        return self._post(y, wi[:, 2], wo[:, 2])
+        th, td, pd = dirs_to_rusinkiewicz(np.asarray(wi, np.float64).reshape(-1, 3),
+                                          np.asarray(wo, np.float64).reshape(-1, 3))
+        return self.brdf(th, td, pd)
+
+    def brdf(self, theta_h, theta_d, phi_d) -> np.ndarray:
+        return self.space.fr(self.z, theta_h, theta_d, phi_d, self.mean_cos, self.correction)
+
+
+def entry_decoder(entry, archive=None, space=None) -> DecoderNet:
+    from .space import entry_decoding, space_for_entry
+
+    correction, mean_cos = entry_decoding(entry)
+    return DecoderNet(space or space_for_entry(entry, archive), entry.z, correction, mean_cos)
+
+
+def entry_view(entry, archive=None, space=None, grid=DECODED_GRID) -> LiveNet:
+    """What the page shows for a latent or mainnet entry (the page's model of it, in numpy).
+    ``space``: the latent's model (``space_for_entry``), when the caller has it."""
+    from ..archive import MainnetEntry
+    from .space import entry_decoding, space_for_entry
+
+    if isinstance(entry, MainnetEntry):
+        return mainnet_net(entry)
+    correction, mean_cos = entry_decoding(entry)
+    return DecodedGrid(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, grid)
+
+
+def mainnet_net(entry) -> LiveNet:
+    return LiveNet([(np.asarray(W, np.float32), np.asarray(b, np.float32)) for W, b in entry.layers],
+                   np.ones(3), np.zeros(3), False, f"its own mainNet ({'-'.join(map(str, entry.widths))}, "
+                   f"stored as {entry.dtype})")
 
 
 def entry_net(entry, archive=None) -> LiveNet:
-    """The network the page shows for a latent or mainnet entry."""
+    """An entry as one mainNet: a mainnet entry's own network; for a latent entry the hyperNet's
+    mainNet for its latent (``hypernet_layers``) with the entry's decoding options. The page no
+    longer shows latents this way (see the module doc); kept to measure against, and to make mainNet
+    entries of latents."""
     from ..archive import MainnetEntry
-    from ..runtime.mainnet import hypernet_layers
-    from .space import entry_decoding
-
-    if isinstance(entry, MainnetEntry):
-        return LiveNet([(np.asarray(W, np.float32), np.asarray(b, np.float32)) for W, b in entry.layers],
-                       np.ones(3), np.zeros(3), False, f"its own mainNet ({'-'.join(map(str, entry.widths))}, "
-                       f"stored as {entry.dtype})")
     from ..codec import runtime_for
     from ..errors import ModelError
-    from .space import _shipped_runtime, model_key
+    from ..runtime.mainnet import hypernet_layers
+    from .space import _shipped_runtime, entry_decoding, model_key
 
+    if isinstance(entry, MainnetEntry):
+        return mainnet_net(entry)
     try:
         layers = hypernet_layers(runtime_for(entry, archive), entry.z)
     except ModelError:
@@ -132,17 +225,6 @@ def entry_net(entry, archive=None) -> LiveNet:
             raise
         layers = hypernet_layers(shipped, entry.z)
     correction, mean_cos = entry_decoding(entry)
-    return _latent_net(layers, correction, mean_cos)
-
-
-def latent_net(runtime, z, correction=None, mean_cos=False) -> LiveNet:
-    """The page's network for latent ``z`` of ``runtime`` (a blend, a library entry)."""
-    from ..runtime.mainnet import hypernet_layers
-
-    return _latent_net(hypernet_layers(runtime, z), correction, mean_cos)
-
-
-def _latent_net(layers, correction, mean_cos) -> LiveNet:
     gain, offset = np.ones(3), np.zeros(3)
     if correction is not None:
         c = np.asarray(correction, np.float64)
@@ -177,6 +259,17 @@ def pack_net(net: LiveNet) -> tuple[np.ndarray, list[int]]:
 def packed_b64(net: LiveNet) -> tuple[str, list[int]]:
     flat, groups = pack_net(net)
     return base64.b64encode(flat.tobytes()).decode("ascii"), groups
+
+
+def grid_b64(view: DecodedGrid) -> str:
+    """The decoded grid as the page gets it: little-endian float16 RGB, u fastest, then v, then w."""
+    flat = np.ascontiguousarray(view.table.transpose(2, 1, 0, 3)).astype("<f2")
+    return base64.b64encode(flat.tobytes()).decode("ascii")
+
+
+def post_values(view: LiveNet) -> list:
+    """(gain rgb, mean-cos flag) of a decoded grid, float32-exact (its offset is in the grid)."""
+    return [float(np.float32(v)) for v in view.gain] + [1.0 if view.mean_cos else 0.0]
 
 
 # --- the scene --------------------------------------------------------------------------------
