@@ -31,7 +31,7 @@ from .errors import BrdfzError, FormatError, OutputExistsError
 
 MODES = ("latent", "mainnet")
 
-__all__ = ["Archive", "Entry", "MODES", "encode", "open"]
+__all__ = ["Archive", "Entry", "MODES", "encode", "encode_settings", "load_model", "open"]
 
 
 class Entry:
@@ -48,6 +48,7 @@ class Entry:
         self._archive = archive  # where an embedded decoder may be
         self._table: MerlTable | None = None
         self._brdf = None
+        self.encoding: dict | None = None  # set by encode(): what the encoder did
 
     @property
     def name(self) -> str:
@@ -65,14 +66,21 @@ class Entry:
     def is_brdf(self) -> bool:
         return self.kind in MODES
 
-    def merl_table(self) -> MerlTable:
-        """The decoded dense MERL table (:class:`brdfz.MerlTable`, kept for later calls)."""
-        if self._table is None:
-            from .codec import decode_entry
+    def merl_table(self, model: str | None = None, progress=None) -> MerlTable:
+        """The decoded dense MERL table (:class:`brdfz.MerlTable`, kept for later calls).
 
-            self._require_brdf("decode")
-            self._table = decode_entry(self.raw, self._archive)
-        return self._table
+        A latent entry is decoded by the model whose ID it stores (embedded in the archive, or
+        shipped); ``model`` (a model folder or shipped name) names another copy of it, and
+        ``progress`` (a callable taking a count of bins) follows a latent decode."""
+        if self._table is not None and model is None:
+            return self._table
+        from .codec import decode_entry
+
+        self._require_brdf("decode")
+        table = decode_entry(self.raw, self._archive, load_model(model) if model else None, progress=progress)
+        if model is None:
+            self._table = table
+        return table
 
     def table(self) -> np.ndarray:
         """f_r (1/sr) on the MERL grid: float32 (90, 90, 180, 3) (theta_h, theta_d, phi_d, RGB), NaN
@@ -217,69 +225,134 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def open(path) -> Archive:  # noqa: A001 - brdfz.open, as in gzip.open and zipfile
-    """Read and fully validate the archive at ``path``: a malformed file raises a
+    """Read and fully validate the archive at ``path`` (``"-"``: standard input): a malformed file raises a
     :class:`~brdfz.archive.errors.ArchiveError` (a :class:`~brdfz.errors.FormatError`) naming the file,
     the entry and the byte offset; a missing or unreadable one a :class:`~brdfz.errors.BrdfzError`."""
     path = os.fspath(path)
-    return Archive(read_archive(path), path=path)
+    return Archive(read_archive(path), path=None if path == "-" else path)
 
 
 _RUNTIMES: dict = {}
 
 
-def _runtime(model, mode: str):
+def load_model(model: str | None = None, mode: str = "latent"):
+    """The model :func:`encode` uses, loaded once per process (loading an ONNX model takes a while;
+    pipelines encode many inputs): a shipped model's name or a model folder, or ``None`` for
+    ``mode``'s default. A missing or broken model raises :class:`~brdfz.errors.ModelError`."""
     from .runtime.model import NPRuntime, default_model
 
-    key = (model, mode)
-    if key not in _RUNTIMES:  # loading an ONNX model takes a while; pipelines encode many inputs
-        _RUNTIMES[key] = NPRuntime(model or (None if mode == "latent" else default_model(mode)))
+    key = model or default_model(mode)
+    if key not in _RUNTIMES:
+        _RUNTIMES[key] = NPRuntime(key)
     return _RUNTIMES[key]
 
 
-def _observations(source, name: str | None) -> tuple[Observations, str]:
-    """(observations, source file name or "") of a path, a MERL table (array or MerlTable) or observations."""
+def _observations(source, name: str | None, filename: str | None) -> tuple[Observations, str]:
+    """(observations, source file name or "") of a path, a file's bytes, a MERL table or observations."""
+    from .formats import load_observations
+
     if isinstance(source, Observations):
         return source, ""
     if isinstance(source, MerlTable):
         return source.to_observations(), ""
     if isinstance(source, np.ndarray):
         return MerlTable.from_rgb(source, name=name or "").to_observations(), ""  # FormatError if not a table
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        label = filename or "-"
+        try:
+            return load_observations(label, bytes(source)), label
+        except BrdfzError as e:
+            raise type(e)(e.message, e.path or label) from None
     if isinstance(source, (str, os.PathLike)):
-        from .formats import load_observations
-
         path = os.fspath(source)
         try:
             with builtins.open(path, "rb") as f:
                 data = f.read()
         except OSError as e:
             raise FormatError(f"cannot read: {e.strerror or e}", path) from None
-        return load_observations(path, data), path
+        try:
+            return load_observations(path, data), path
+        except BrdfzError as e:
+            raise type(e)(e.message, e.path or path) from None
     raise BrdfzError(f"cannot encode a {type(source).__name__}: give a file path (MERL .binary, RGL .bsdf), "
-                     "a (90, 90, 180, 3) f_r array, a MerlTable or Observations")
+                     "a file's bytes, a (90, 90, 180, 3) f_r array, a MerlTable or Observations")
 
 
-def encode(source, mode: str = "latent", *, name: str | None = None, refine: bool = True,
-           correction: bool | None = None, mainnet_dtype: str = DEFAULT_MAINNET_DTYPE, finetune_steps: int = 1000,
-           latent_dtype: str = DEFAULT_LATENT_DTYPE, metadata: str = DEFAULT_METADATA, seed: int = 0,
-           model: str | None = None) -> Entry:
-    """Encode one BRDF into an entry, as ``brdfz encode`` does (same defaults, same bytes).
-
-    ``source``: a MERL ``.binary`` or RGL ``.bsdf`` path, a float (90, 90, 180, 3) f_r array (NaN or
-    negative = not measured), a :class:`brdfz.MerlTable` or :class:`brdfz.Observations`. ``mode``:
-    "latent" (7 numbers for the shipped decoder, seconds) or "mainnet" (a standalone network of about
-    2.5 KB, ``finetune_steps`` of fine-tuning: minutes at the default 1,000). ``name`` defaults to the
-    file name without its extension ("brdf" for arrays). ``metadata``: "compact" (error estimates
-    only) or "full" (provenance too); ``latent_dtype``: "float16" or "float32"."""
+def encode_settings(mode: str = "latent", *, level: str | None = None, max_bytes: int | None = None,
+                    target_psnr: float | None = None, refine: bool = True, iterations: int | None = None,
+                    refine_objective: str | None = None, correction: bool | None = None,
+                    mainnet_dtype: str = DEFAULT_MAINNET_DTYPE, finetune_steps: int | None = None,
+                    fraction: float = 1.0, seed: int = 0):
+    """The encoder settings (:class:`brdfz.codec.EncodeSettings`) that :func:`encode` uses for these
+    arguments, checked: contradictory ones raise :class:`~brdfz.errors.BrdfzError`."""
     from .codec import EncodeSettings
-    from .levels import encode_at_level
+    from .levels import LEVEL_NAMES
 
     if mode not in MODES:
         raise BrdfzError(f"unknown mode {mode!r} (one of {', '.join(MODES)})")
     if correction and mode != "latent":
         raise BrdfzError("correction is for latent entries (mode='latent')")
-    obs, source_file = _observations(source, name)
-    settings = EncodeSettings(mode=mode, refine=refine, correction=(mode == "latent") if correction is None else correction,
-                              seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps)
-    result = encode_at_level(obs, _runtime(model, mode), settings, source_file=source_file, name=name)
-    return Entry(stored_form(result.entry, metadata, latent_dtype))
+    knob = level is not None or max_bytes is not None or target_psnr is not None
+    if knob and mode != "latent":
+        raise BrdfzError("level, max_bytes and target_psnr choose the representation: leave mode at its default")
+    if level is not None and (max_bytes is not None or target_psnr is not None):
+        raise BrdfzError("level names one level; max_bytes/target_psnr choose one: give either")
+    if level is not None and level not in LEVEL_NAMES:
+        raise BrdfzError(f"unknown level {level!r} (one of {', '.join(LEVEL_NAMES)})")
+    return EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations, refine_objective=refine_objective,
+                          correction=(mode == "latent") if correction is None else correction, fraction=fraction,
+                          seed=seed, mainnet_dtype=mainnet_dtype,
+                          finetune_steps=1000 if finetune_steps is None else finetune_steps,
+                          level=level, max_bytes=max_bytes, target_psnr=target_psnr,
+                          # a level's own fine-tuning steps unless some are asked for
+                          level_steps=finetune_steps if knob else None)
 
+
+def encode(source, mode: str = "latent", *, name: str | None = None, level: str | None = None,
+           max_bytes: int | None = None, target_psnr: float | None = None, refine: bool = True,
+           iterations: int | None = None, refine_objective: str | None = None, correction: bool | None = None,
+           mainnet_dtype: str = DEFAULT_MAINNET_DTYPE, finetune_steps: int | None = None,
+           latent_dtype: str = DEFAULT_LATENT_DTYPE, metadata: str = DEFAULT_METADATA, fraction: float = 1.0,
+           seed: int = 0, model: str | None = None, filename: str | None = None) -> Entry:
+    """Encode one BRDF into an entry, as ``brdfz encode`` does (the CLI calls this; same defaults,
+    same bytes).
+
+    ``source``: a MERL ``.binary`` or RGL ``.bsdf`` path, the bytes of such a file (``filename``
+    names them in errors and in full metadata; the format is recognised from the bytes), a float
+    (90, 90, 180, 3) f_r array (NaN or negative = not measured), a :class:`brdfz.MerlTable` or
+    :class:`brdfz.Observations`.
+
+    ``mode``: "latent" (7 numbers for the shipped decoder, seconds) or "mainnet" (a standalone
+    network of about 2.5 KB, ``finetune_steps`` of fine-tuning, 1,000 by default). The size knob
+    (docs/size-knob.md) instead picks the representation: ``level`` ("tiny", "small", "default",
+    "large", "max"), or the best level whose one-entry file fits ``max_bytes``, and/or the smallest
+    whose CHECK renders reach ``target_psnr`` dB. ``refine``/``iterations``/``refine_objective``:
+    the latent's refinement; ``correction``: latent+ (a 12-byte gain/offset kept when it renders
+    better; latent mode's default). ``name`` defaults to the file name without its extension
+    ("brdf" for arrays). ``metadata``: "compact" (error estimates only) or "full" (provenance too);
+    ``latent_dtype``: "float16" or "float32"; ``fraction``: keep only this random fraction of the
+    observations; ``model``: a shipped model's name or a model folder.
+
+    The returned entry's :attr:`Entry.encoding` says what the encoder did (observations, seconds
+    per stage, the candidates it weighed with their CHECK scores, the level it chose)."""
+    from .levels import encode_at_level
+
+    settings = encode_settings(mode, level=level, max_bytes=max_bytes, target_psnr=target_psnr, refine=refine,
+                               iterations=iterations, refine_objective=refine_objective, correction=correction,
+                               mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps, fraction=fraction,
+                               seed=seed)
+    obs, source_file = _observations(source, name, filename)
+    result = encode_at_level(obs, load_model(model, mode), settings, source_file=source_file, name=name)
+    entry = Entry(stored_form(result.entry, metadata, latent_dtype))
+    entry.encoding = _encoding_report(result)
+    return entry
+
+
+def _encoding_report(result) -> dict:
+    report = {"observations": result.n_observations,
+              "seconds": {k: round(v, 4) for k, v in result.seconds.items()}}
+    if result.candidates:
+        report.update(kept=result.choice, check_psnr=result.candidates)
+    if result.level:  # the size knob: the level stored, and the CHECK score of each level tried
+        report.update(level=result.level, level_check_psnr=result.level_scores)
+    return report

@@ -155,6 +155,42 @@ def test_encode_writes_what_the_cli_writes(tmp_path, latent_paint):
     assert api.read_bytes() == out.read_bytes()
 
 
+def test_encode_of_a_files_bytes_is_the_encode_of_the_file(latent_paint):
+    with open(PAINT, "rb") as f:
+        data = f.read()
+    from_bytes = brdfz.encode(data, refine=False, correction=False, filename=PAINT)
+    assert from_bytes.raw == latent_paint.raw
+    assert from_bytes.encoding["observations"] == latent_paint.encoding["observations"] > 0
+    with pytest.raises(brdfz.FormatError, match="cut.binary"):
+        brdfz.encode(data[:1000], filename="cut.binary")
+
+
+def test_encode_settings_refuse_contradictions():
+    from brdfz.api import encode_settings
+
+    with pytest.raises(brdfz.BrdfzError, match="correction is for latent"):
+        encode_settings("mainnet", correction=True)
+    with pytest.raises(brdfz.BrdfzError, match="choose the representation"):
+        encode_settings("mainnet", level="small")
+    with pytest.raises(brdfz.BrdfzError, match="give either"):
+        encode_settings(level="small", max_bytes=500)
+    with pytest.raises(brdfz.BrdfzError, match="unknown level"):
+        encode_settings(level="huge")
+    # a level's own fine-tuning unless steps are asked for; the mode's 1,000 otherwise
+    assert encode_settings(level="small").level_steps is None
+    assert encode_settings(level="small", finetune_steps=50).level_steps == 50
+    assert encode_settings("mainnet").finetune_steps == 1000
+
+
+def test_the_cli_decodes_what_the_api_decodes(tmp_path, latent_paint):
+    lib = tmp_path / "one.brdfz"
+    brdfz.Archive([latent_paint]).save(lib)
+    out = tmp_path / "one.npy"
+    subprocess.run([sys.executable, "-m", "brdfz.cli.main", "decode", str(lib), "--format", "npy", "-o", str(out),
+                    "-q"], check=True, cwd=REPO)
+    np.testing.assert_array_equal(np.load(out), latent_paint.table())
+
+
 def test_a_latent_entry_decodes_to_a_table_and_evaluates_at_directions(latent_paint):
     rgb = latent_paint.table()
     assert rgb.shape == (90, 90, 180, 3) and rgb.dtype == np.float32

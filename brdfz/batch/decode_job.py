@@ -5,8 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-_ARCHIVES: dict = {}  # archive path -> Archive, read once per worker
-_RUNTIMES: dict = {}
+_ARCHIVES: dict = {}  # archive path -> brdfz.api.Archive, read once per worker
 
 
 @dataclass(frozen=True)
@@ -20,22 +19,14 @@ class DecodeJob:
 
 
 def decode_job(job: DecodeJob) -> dict:
-    from ..archive import read_archive
-    from ..codec import decode_entry
+    from ..api import open as open_archive
     from ..fileio import atomic_output
     from ..formats.table_output import table_bytes
-    from ..runtime.model import NPRuntime
 
     if job.archive not in _ARCHIVES:
-        _ARCHIVES[job.archive] = read_archive(job.archive)
-    arch = _ARCHIVES[job.archive]
-    runtime = None
-    if job.model:
-        if job.model not in _RUNTIMES:
-            _RUNTIMES[job.model] = NPRuntime(job.model)
-        runtime = _RUNTIMES[job.model]
+        _ARCHIVES[job.archive] = open_archive(job.archive)
     t0 = time.perf_counter()
-    table = decode_entry(arch[job.entry], arch, runtime)
+    table = _ARCHIVES[job.archive][job.entry].merl_table(model=job.model)
     dt = time.perf_counter() - t0
     with atomic_output(job.target, force=job.force) as f:
         f.write(table_bytes(table, job.fmt))

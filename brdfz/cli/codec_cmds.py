@@ -88,12 +88,13 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
     A failing input is reported (its name and the reason) and the others are still encoded and
     written; the exit status is then 1. Entries keep the order of INPUTS for any -j.
     """
+    from ..api import encode_settings, load_model
     from ..archive import Archive, ModelEntry, read_archive
     from ..batch.digest import entry_digest, source_digest
-    from ..batch.encode_job import EncodeJob, encode_job, runtime_for_job
+    from ..batch.encode_job import EncodeJob, encode_job
     from ..batch.library_batch import LibraryBatch
     from ..batch.workers import resolve_jobs, run_tasks
-    from ..codec import LEVEL_FIELDS, EncodeSettings
+    from ..codec import LEVEL_FIELDS
     from ..errors import BrdfzError
     from ..fileio import read_input
     from ..runtime.embedded import embedded_metadata
@@ -120,21 +121,21 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
         raise click.UsageError("--level/--max-bytes/--target-psnr choose the representation: drop --mode")
     if level is not None and (max_bytes is not None or target_psnr is not None):
         raise click.UsageError("--level names one level; --max-bytes/--target-psnr choose one: pick either")
-    # a level's own fine-tuning steps unless --finetune-steps is given
-    level_steps = (finetune_steps if knob and click.get_current_context().get_parameter_source("finetune_steps")
-                   != click.core.ParameterSource.DEFAULT else None)
+    steps_given = (click.get_current_context().get_parameter_source("finetune_steps")
+                   != click.core.ParameterSource.DEFAULT)
     names = [entry_name or ("stdin" if p == "-" else os.path.splitext(os.path.basename(p))[0]) for p in inputs]
     if output is not None:
         twice = next((n for i, n in enumerate(names) if n in names[:i]), None)
         if twice is not None:
             raise click.UsageError(f"two inputs would make entries named {twice!r} in one archive")
     model = model_path or (None if mode == "latent" else default_model(mode))
-    runtime = runtime_for_job(model)  # a missing or broken model is one error before any work
-    correction = (mode == "latent") if correction is None else correction
-    settings = EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations,
-                              refine_objective=refine_objective, correction=correction, fraction=fraction,
-                              seed=seed, mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps,
-                              level=level, max_bytes=max_bytes, target_psnr=target_psnr, level_steps=level_steps)
+    runtime = load_model(model_path, mode)  # a missing or broken model is one error before any work
+    # the options of brdfz.api.encode: this command is that call per input, in workers with -j
+    options = dict(mode=mode, level=level, max_bytes=max_bytes, target_psnr=target_psnr, refine=refine,
+                   iterations=iterations, refine_objective=refine_objective, correction=correction,
+                   mainnet_dtype=mainnet_dtype, finetune_steps=finetune_steps if steps_given else None,
+                   fraction=fraction, seed=seed)
+    settings = encode_settings(**options)
     # unset size-knob fields stay out, so that entries encoded without them keep their digests
     fields = {k: v for k, v in settings.__dict__.items() if not (k in LEVEL_FIELDS and v is None)}
     per_input = output is None
@@ -165,7 +166,7 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
             if have is not None:
                 skipped.add(i)
                 rows[i] = {"input": p, "entry": have, "output": outputs[i], "status": "up to date"}
-        tasks.append(EncodeJob(p, fields, model, metadata_mode, latent_dtype, entry_name, digest,
+        tasks.append(EncodeJob(p, options, model, metadata_mode, latent_dtype, entry_name, digest,
                                stdin_data if p == "-" else None))
     todo = [i for i in range(len(inputs)) if i not in skipped]
     model_entry = None
@@ -284,15 +285,13 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
     """Decode .brdfz entries into dense 90x90x180 MERL tables ('-' = stdin)."""
     import time
 
-    from ..archive import LatentEntry, MainnetEntry, read_archive
-    from ..codec import decode_entry
+    from ..api import open as open_archive
     from ..errors import BrdfzError
     from ..brdf import merl_geometric_mask
     from ..fileio import atomic_output
-    from ..runtime.model import NPRuntime
 
-    arch = read_archive(archive_path)
-    brdfs = [e for e in arch.entries if isinstance(e, (LatentEntry, MainnetEntry))]
+    arch = open_archive(archive_path)
+    brdfs = arch.brdfs()
     if entry_names:
         chosen = []
         for n in entry_names:
@@ -329,12 +328,12 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
             for r in rows:
                 click.echo(f"{r['entry']} -> {r['output']} ({r['decode_seconds']:.2f} s)", err=True)
         return
-    runtime = NPRuntime(model_path) if model_path else None
     rows = []
     for e, t in zip(chosen, targets):
         t0 = time.perf_counter()
-        with Progress(int(merl_geometric_mask().sum()), f"decoding {e.name}", quiet or isinstance(e, MainnetEntry)) as bar:
-            table = decode_entry(e, arch, runtime, progress=bar.update)
+        with Progress(int(merl_geometric_mask().sum()), f"decoding {e.name}", quiet or e.kind != "latent") as bar:
+            # a fresh handle: the table is not kept once written (a library's tables add up)
+            table = arch[e.name].merl_table(model=model_path, progress=bar.update)
         dt = time.perf_counter() - t0
         with atomic_output(t, force=force) as f:
             f.write(table_bytes(table, fmt))
