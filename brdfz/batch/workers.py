@@ -3,8 +3,9 @@
 Workers are started with ``spawn``: ONNX Runtime sessions (and OpenMP thread pools) are not
 fork-safe. Each worker's thread pools are capped at ``cores // jobs`` threads through the
 environment it starts with (read by ONNX Runtime sessions through ``BRDFZ_THREADS``, by OpenMP,
-MKL and OpenBLAS when they load), so ``-j N`` never runs more busy threads than cores.
-With one job, tasks run in this process, one after the other, with all cores available to each.
+MKL and OpenBLAS when they load, and by Dr.Jit's pool through :func:`cap_drjit_threads`), so
+``-j N`` never runs more busy threads than cores. With one job, tasks run in this process, one
+after the other, with all cores available to each.
 """
 
 from __future__ import annotations
@@ -81,12 +82,30 @@ def _run_one(func: Callable, index: int, task) -> Outcome:
         return Outcome(index, error=describe_failure(e))
 
 
-def run_tasks(func: Callable, tasks: Sequence, jobs: int = 1) -> Iterator[Outcome]:
+def cap_drjit_threads() -> None:
+    """Size Dr.Jit's thread pool (Mitsuba's LLVM and scalar renders, Embree) to ``BRDFZ_THREADS``.
+
+    Dr.Jit reads no environment variable for it, so workers that render call this after importing
+    Mitsuba and before their first scene; without ``BRDFZ_THREADS`` the pool keeps one thread per core.
+    """
+    n = os.environ.get("BRDFZ_THREADS")
+    if n:
+        import drjit
+
+        if drjit.thread_count() != int(n):
+            drjit.set_thread_count(max(1, int(n)))
+
+
+def run_tasks(func: Callable, tasks: Sequence, jobs: int = 1, init: Callable | None = None,
+              init_args: tuple = ()) -> Iterator[Outcome]:
     """Yield an :class:`Outcome` per task as each finishes (in any order; ``index`` says which).
 
-    ``func`` must be a module-level function (it is pickled to the workers by name). A worker that
-    dies (killed, out of memory) breaks the pool: the tasks unfinished then are reported as failed,
-    and the finished ones are kept.
+    ``func`` must be a module-level function (it is pickled to the workers by name). ``init``, a
+    module-level function too, runs once in each worker before its first task with ``init_args``
+    (sent once per worker, not per task: the place for state every task shares). With one job,
+    tasks run in this process and ``init`` is not called: the caller's own state serves them. A
+    worker that dies (killed, out of memory) breaks the pool: the tasks unfinished then are reported
+    as failed, and the finished ones are kept.
     """
     if not tasks:
         return
@@ -96,7 +115,7 @@ def run_tasks(func: Callable, tasks: Sequence, jobs: int = 1) -> Iterator[Outcom
         return
     ctx = multiprocessing.get_context("spawn")
     with _worker_environment(threads_per_worker(jobs)):
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=init, initargs=init_args)
         # Start every worker now, while the capped environment is in place.
         pending = {pool.submit(_run_one, func, i, t): i for i, t in enumerate(tasks)}
     try:

@@ -87,6 +87,12 @@ class Method:
         Encode/decode times then measure the per-BRDF work only; shared learning is a one-time cost.
         """
 
+    def share(self) -> None:
+        """Called once before the materials are split among worker processes (``bench -j``): build
+        and persist the state that every material needs and that a worker would otherwise build
+        again (a basis fitted on a fixed training set). Default: nothing; workers rebuild the rest
+        from the same settings, with the same result."""
+
     def encode(self, table: MerlTable) -> Encoded:
         raise NotImplementedError
 

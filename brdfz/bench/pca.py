@@ -340,6 +340,12 @@ class PcaMethod(Method):
             return "fixed", self._fixed
         return self.trainer.basis_for(name)
 
+    def share(self) -> None:
+        # The reference split's basis is the same for every material and cached on disk: fit it
+        # once here, and workers load it. Leave-one-out analytic bases are small, refitted in each.
+        if self.trainer is not None and self.trainer.mode == "reference":
+            self.trainer.basis_for("")
+
     def prepare(self, table: MerlTable) -> None:
         self._basis(table.name)
 

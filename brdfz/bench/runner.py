@@ -183,9 +183,101 @@ def image_paths(images_dir: str, material: str, env: str, method: str | None) ->
     return [base + f"__{method}.exr", base + f"__{method}.png"]
 
 
+@dataclass
+class MaterialRun:
+    """What one material gave: its rows, the notes of methods that failed on it, and the methods
+    found unavailable on it (the run skips them from that material on)."""
+
+    rows: list = field(default_factory=list)
+    notes: list = field(default_factory=list)  # (method name, note)
+    unavailable: dict = field(default_factory=dict)  # method name -> reason
+    lines: list = field(default_factory=list)  # progress lines a worker hands back
+
+
+def build_scenes(envmaps: list[Envmap], options: BenchOptions, progress=None) -> list:
+    """One scene per environment (its lights or Mitsuba sphere): the same from the same inputs."""
+    if options.renderer == "mitsuba":
+        from ..mitsuba.bench import mitsuba_scenes
+
+        return mitsuba_scenes(envmaps, options.resolution, options.spp, log=progress)
+    return [LitSphere(env, options.resolution, options.n_lights) for env in envmaps]
+
+
+def bench_material(mat: Material, index: int, total: int, states: list, scenes: list, options: BenchOptions,
+                   progress) -> MaterialRun:
+    """Every method of ``states`` on one material: its reference rendered under every scene, each
+    method's decoded table rendered and scored against it. A method that turns out unavailable is
+    dropped from ``states`` (``method = None``) for the materials this process runs next."""
+    out = MaterialRun()
+    t0 = time.perf_counter()
+    ref = mat.load()
+    load_s = time.perf_counter() - t0
+    progress(f"[{index + 1}/{total}] {mat.name}: loaded in {load_s:.1f} s")
+    ref_flat = lookup_values(ref)
+    ref_imgs = [sc.render_reference(mat, ref_flat) if hasattr(sc, "render_reference") else sc.render(ref_flat)
+                for sc in scenes]
+    if options.renderer == "mitsuba":
+        from ..mitsuba.bench import pseudo_rows
+
+        out.rows += pseudo_rows(mat.name, scenes)
+    if options.images_dir:
+        from .exr import write_exr
+
+        for sc, img in zip(scenes, ref_imgs):
+            write_exr(image_paths(options.images_dir, mat.name, sc.envmap.name, None)[0],
+                      img.astype(np.float32), force=options.force)
+    for st in states:
+        if st.method is None:
+            continue
+        m = st.method
+        try:
+            m.prepare(ref)
+            t0 = time.perf_counter()
+            enc = m.encode(ref)
+            t1 = time.perf_counter()
+            dec = m.decode(enc)
+            t2 = time.perf_counter()
+        except MethodUnavailable as e:
+            st.skipped, st.method = e.message, None
+            out.unavailable[st.name] = e.message
+            progress(f"skipping {st.name}: {e.message}")
+            continue
+        except BrdfzError as e:
+            msg = f"{st.name} failed on {mat.name}: {e}"
+            out.notes.append((st.name, msg))
+            progress(msg)
+            out.rows.append({"material": mat.name, "method": st.name, "error": str(e)})
+            continue
+        flat = lookup_values(dec, ref.valid)
+        imgs = [sc.render(flat) for sc in scenes]
+        ps = {sc.envmap.name: _num(psnr(r, i, sc.sphere.mask)) for sc, r, i in zip(scenes, ref_imgs, imgs)}
+        row = {
+            "material": mat.name, "method": st.name, "bytes": int(enc.nbytes),
+            "shared_bytes": int(getattr(m, "shared_bytes", 0)), "psnr": ps,
+            "table_rmse": _num(table_rmse(ref, dec)),
+            "encode_s": round(t1 - t0, 4), "decode_s": round(t2 - t1, 4),
+        }
+        out.rows.append(row)
+        progress(f"[{index + 1}/{total}] {mat.name}: {st.name:14s} "
+                 + " ".join(f"{k} {_fmt_db(v)}" for k, v in ps.items())
+                 + f"  rmse {row['table_rmse']:.4f}  enc {row['encode_s']:.2f} s dec {row['decode_s']:.2f} s")
+        if options.images_dir:
+            _write_images(options, mat.name, st.name, scenes, ref_imgs, imgs)
+    return out
+
+
 def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx: BenchContext,
-              options: BenchOptions | None = None, progress=None, command: str | None = None) -> dict:
-    """Run every method on every material; returns the report dict (JSON-ready, see ``report``)."""
+              options: BenchOptions | None = None, progress=None, command: str | None = None, jobs: int = 1,
+              on_material=None) -> dict:
+    """Run every method on every material; returns the report dict (JSON-ready, see ``report``).
+
+    ``jobs`` > 1: the materials are benched in that many worker processes (``brdfz.batch.bench_job``),
+    each with its own methods and scenes built from the same settings; the report is the same as
+    with one job but for its timings. A material that cannot be loaded stops the run, with either.
+    ``on_material()`` is called as each material is done (a progress bar).
+    """
+    from ..batch.workers import run_tasks
+
     options = options or BenchOptions()
     progress = progress or (lambda msg: None)
     names = expand_method_names(method_spec, ctx)
@@ -206,64 +298,49 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
     progress(f"lighting: {len(envmaps)} environment(s), {options.n_lights} lights, "
              f"{options.resolution}x{options.resolution} sphere")
     if options.renderer == "mitsuba":
-        from ..mitsuba.bench import PSEUDO_METHODS, mitsuba_scenes, pseudo_rows
+        from ..mitsuba.bench import PSEUDO_METHODS
+    scenes = build_scenes(envmaps, options, progress)
+    tasks = list(enumerate(materials))
+    if jobs > 1:
+        from ..batch.bench_job import BenchSpec, bench_job, start_worker
 
-        scenes = mitsuba_scenes(envmaps, options.resolution, options.spp, log=progress)
-    else:
-        scenes = [LitSphere(env, options.resolution, options.n_lights) for env in envmaps]
-    results = []
-    for mi, mat in enumerate(materials):
-        t0 = time.perf_counter()
-        ref = mat.load()
-        load_s = time.perf_counter() - t0
-        progress(f"[{mi + 1}/{len(materials)}] {mat.name}: loaded in {load_s:.1f} s")
-        ref_flat = lookup_values(ref)
-        ref_imgs = [sc.render_reference(mat, ref_flat) if hasattr(sc, "render_reference") else sc.render(ref_flat)
-                    for sc in scenes]
-        if options.renderer == "mitsuba":
-            results += pseudo_rows(mat.name, scenes)
-        if options.images_dir:
-            from .exr import write_exr
-
-            for sc, img in zip(scenes, ref_imgs):
-                write_exr(image_paths(options.images_dir, mat.name, sc.envmap.name, None)[0],
-                          img.astype(np.float32), force=options.force)
         for st in states:
-            if st.method is None:
-                continue
-            m = st.method
-            try:
-                m.prepare(ref)
-                t0 = time.perf_counter()
-                enc = m.encode(ref)
-                t1 = time.perf_counter()
-                dec = m.decode(enc)
-                t2 = time.perf_counter()
-            except MethodUnavailable as e:
-                st.skipped, st.method = e.message, None
-                progress(f"skipping {st.name}: {e.message}")
-                continue
-            except BrdfzError as e:
-                msg = f"{st.name} failed on {mat.name}: {e}"
-                notes.append(msg)
-                progress(msg)
-                results.append({"material": mat.name, "method": st.name, "error": str(e)})
-                continue
-            flat = lookup_values(dec, ref.valid)
-            imgs = [sc.render(flat) for sc in scenes]
-            ps = {sc.envmap.name: _num(psnr(r, i, sc.sphere.mask)) for sc, r, i in zip(scenes, ref_imgs, imgs)}
-            row = {
-                "material": mat.name, "method": st.name, "bytes": int(enc.nbytes),
-                "shared_bytes": int(getattr(m, "shared_bytes", 0)), "psnr": ps,
-                "table_rmse": _num(table_rmse(ref, dec)),
-                "encode_s": round(t1 - t0, 4), "decode_s": round(t2 - t1, 4),
-            }
-            results.append(row)
-            progress(f"[{mi + 1}/{len(materials)}] {mat.name}: {st.name:14s} "
-                     + " ".join(f"{k} {_fmt_db(v)}" for k, v in ps.items())
-                     + f"  rmse {row['table_rmse']:.4f}  enc {row['encode_s']:.2f} s dec {row['decode_s']:.2f} s")
-            if options.images_dir:
-                _write_images(options, mat.name, st.name, scenes, ref_imgs, imgs)
+            if st.method is not None:
+                st.method.share()  # shared state built once here, read by every worker
+        spec = BenchSpec([st.name for st in states if st.method is not None], ctx.pca_k, ctx.reference_path,
+                         ctx.materials, ctx.verbose, {k: v for k, v in ctx.options.items() if not k.startswith("_")},
+                         envmaps, options, len(materials))
+        outcomes = run_tasks(bench_job, tasks, jobs, start_worker, (spec,))
+    else:
+        def here(task):
+            i, mat = task
+            return bench_material(mat, i, len(materials), states, scenes, options, progress)
+
+        outcomes = run_tasks(here, tasks, 1)
+    results = []
+    waiting: dict = {}
+    gone: dict = {}  # method -> the material index it became unavailable at
+    following = 0
+    for outcome in outcomes:
+        waiting[outcome.index] = outcome
+        if outcome.ok:
+            for line in outcome.value.lines:
+                progress(line)
+        if on_material is not None:
+            on_material()
+        while following in waiting:  # in the materials' order, whatever order they finish in
+            done = waiting.pop(following)
+            if not done.ok:
+                raise BrdfzError(done.error)
+            run = done.value
+            results += [r for r in run.rows if r["method"] not in gone]
+            notes += [n for name, n in run.notes if name not in gone]
+            for name, reason in run.unavailable.items():
+                gone.setdefault(name, following)
+                for st in states:
+                    if st.name == name and st.skipped is None:
+                        st.skipped, st.method = reason, None
+            following += 1
     for st in states:
         if st.method is not None:
             for n in st.method.notes():

@@ -7,7 +7,7 @@ import sys
 
 import click
 
-from .common import force_option, quiet_option, verbose_option
+from .common import Progress, force_option, make_jobs_option, quiet_option, verbose_option
 
 
 def register(cli: click.Group) -> None:
@@ -61,11 +61,12 @@ def _split_list(values) -> list[str]:
               help="Model folder or shipped model name for brdfz-latent/brdfz-mainnet (default: each mode's own).")
 @click.option("--no-per-material", is_flag=True, help="Only the mean rows on stdout.")
 @click.option("--list-methods", is_flag=True, help="List the registered methods and exit.")
+@make_jobs_option("one material", "Each worker builds its own methods and lights and has cores / N threads.")
 @force_option
 @quiet_option
 @verbose_option
 def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution, n_lights, reference_path,
-          json_out, md_out, images_dir, plot_out, renderer, spp, model_path, no_per_material, list_methods, force, quiet,
+          json_out, md_out, images_dir, plot_out, renderer, spp, model_path, no_per_material, list_methods, jobs, force, quiet,
           verbose):
     """Compare representations of measured BRDFs by size and by their look under light.
 
@@ -73,7 +74,8 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     demo: three RGL measurements shipped with brdfz and an analytic material. Each method encodes and decodes every table; the decoded tables and
     the reference are rendered as spheres under each environment with the same fixed lights and
     compared by PSNR (linear HDR, peak = reference maximum) and by a table-space RMSE.
-    Protocol: benchmarks/PROTOCOL.md.
+    Protocol: benchmarks/PROTOCOL.md. With -j N the materials are benched in N worker
+    processes; the report is the same for every N but for its timing columns.
     """
     from ..bench.envmap import load_envmap
     from ..bench.methods import METHODS, BenchContext, load_methods
@@ -81,8 +83,12 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     from ..bench.runner import BenchOptions, collect_materials, image_paths, run_bench
     from ..errors import BrdfzError, OutputExistsError
 
+    bar = None
+
     def log(msg: str) -> None:
         if not quiet:
+            if bar is not None:
+                bar.clear_line()
             click.echo(msg, err=True)
 
     if list_methods:
@@ -133,9 +139,14 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
         log(f"no FILES given: benchmarking the embedded analytic corpus ({len(materials)} materials)")
     argv = sys.argv[2:] if sys.argv[1:2] == ["bench"] else None  # None: called through the API
     command = ("brdfz bench " + " ".join(_quote(a) for a in argv)).strip() if argv is not None else "brdfz bench"
-    report = run_bench(materials, envs, list(methods) or ["all"], ctx,
-                       BenchOptions(resolution, n_lights, images_dir, force, renderer, spp), progress=log,
-                       command=command)
+    from ..batch.workers import resolve_jobs
+
+    with Progress(len(materials), "benchmarking", quiet) as bar:
+        report = run_bench(materials, envs, list(methods) or ["all"], ctx,
+                           BenchOptions(resolution, n_lights, images_dir, force, renderer, spp), progress=log,
+                           command=command, jobs=resolve_jobs(jobs, len(materials)),
+                           on_material=lambda: bar.update(1))
+    bar = None
     if not report["summary"]:
         raise BrdfzError("no method could run: " + "; ".join(f"{s['name']}: {s['reason']}"
                                                            for s in report["skipped"]))

@@ -15,10 +15,16 @@ json_option = click.option("--json", "as_json", is_flag=True, help="Machine-read
 wait_option = click.option("--wait", "wait", type=click.FloatRange(0), default=60.0, show_default=True,
                            metavar="SECONDS",
                            help="How long to wait for another writer's lock on the library, then fail.")
-jobs_option = click.option("-j", "--jobs", type=click.IntRange(0), default=1, show_default=True, metavar="N",
-                           help="Worker processes, one input each at a time (0 = one per core; at most one per "
-                                "input). One encode already keeps about two cores busy. Output is the same for "
-                                "every N.")
+
+
+def make_jobs_option(work: str, note: str = ""):
+    """``-j/--jobs N`` for a command whose ``work`` (e.g. "one input") runs in worker processes."""
+    return click.option("-j", "--jobs", type=click.IntRange(0), default=1, show_default=True, metavar="N",
+                        help=f"Worker processes, {work} each at a time (0 = one per core; at most one per "
+                             f"{work.split()[-1]}).{' ' + note if note else ''} Output is the same for every N.")
+
+
+jobs_option = make_jobs_option("one input", "One encode already keeps about two cores busy.")
 
 
 def emit_json(obj) -> None:

@@ -32,33 +32,43 @@ def entry_names(path: str) -> list[str | None]:
     return names
 
 
+def render_preview(path: str, name: str | None, env, resolution: int = 256, spp: int = 64, seed: int = 0,
+                   sampling: str = "tabulated") -> Preview:
+    """One BRDF of ``path`` (``name``: its entry; None for a MERL table) under the Envmap ``env``, in
+    the current variant (``set_variant`` first). The same seed gives the same pixels whatever the
+    thread count, so a library rendered by several workers looks as it does rendered here."""
+    from . import plugin
+    from .scene import render_scene, sphere_scene
+
+    t0 = time.perf_counter()
+    bsdf = {"type": "brdfz", "filename": path, "sampling": sampling}
+    if name:
+        bsdf["entry"] = name
+    brdf, _ = plugin.load_material(path, name, "linear", sampling)
+    img = render_scene(sphere_scene(bsdf, env.pixels, resolution, spp, seed), seed=seed)
+    return Preview(name or brdf.name, img, time.perf_counter() - t0, brdf.kind)
+
+
+def preview_line(i: int, n: int, p: Preview, resolution: int, spp: int, variant: str) -> str:
+    return f"[{i + 1}/{n}] {p.name}: {p.kind}, {resolution}x{resolution}, {spp} spp, {variant}: {p.seconds:.2f} s"
+
+
 def render_previews(path: str, entries=None, envmap="default", resolution: int = 256, spp: int = 64,
                     seed: int = 0, sampling: str = "tabulated", variant: str | None = None,
                     log=None) -> tuple[str, list[Preview]]:
     """Render every BRDF of ``path`` (or the named ``entries``); returns (variant used, previews)."""
     from . import set_variant
-    from .scene import render_scene, sphere_scene
     from ..bench.envmap import load_envmap
 
     log = log or (lambda msg: None)
     names = list(entries) if entries else entry_names(path)
     env = load_envmap(envmap) if isinstance(envmap, str) else envmap
     used = set_variant(variant, log)
-    from . import plugin
-
     out = []
     for i, name in enumerate(names):
-        t0 = time.perf_counter()
-        bsdf = {"type": "brdfz", "filename": path, "sampling": sampling}
-        if name:
-            bsdf["entry"] = name
-        brdf, _ = plugin.load_material(path, name, "linear", sampling)
-        img = render_scene(sphere_scene(bsdf, env.pixels, resolution, spp, seed), seed=seed)
-        dt = time.perf_counter() - t0
-        label = name or brdf.name
-        log(f"[{i + 1}/{len(names)}] {label}: {brdf.kind}, {resolution}x{resolution}, {spp} spp, "
-            f"{used}: {dt:.2f} s")
-        out.append(Preview(label, img, dt, brdf.kind))
+        p = render_preview(path, name, env, resolution, spp, seed, sampling)
+        log(preview_line(i, len(names), p, resolution, spp, used))
+        out.append(p)
     return used, out
 
 
