@@ -14,7 +14,8 @@
 4. The page in headless Chromium (software WebGL2: SwiftShader, ``brdfz.edit.browser``): the page
    opens on the first entry; the first live frame (the quick frame: half the pixels per side, the
    coarser median cut) and the first full frame, in ms since navigation started and since the
-   page's script started; then 5 more entries opened one after the other (each: the network's
+   page's script started (the first frame in 5 fresh browsers, with the part the browser's WebGL
+   context start-up took); then 5 more entries opened one after the other (each: the network's
    grid evaluated on the GPU, a quick and a full frame), with each frame's time.
 
 Writes benchmarks/results/NAME.json and NAME.md.
@@ -38,6 +39,7 @@ CACHE = os.path.join(REPO, ".cache", "brdfz", "explorer")
 RESULTS = os.path.join(REPO, "benchmarks", "results")
 N_LATENT, N_MAINNET = 80, 20
 OPENED = 5
+FIRST_FRAME_RUNS = 5  # the first frame in fresh browsers: its time varies with the browser's start-up
 
 
 def cpu_model() -> str:
@@ -89,6 +91,17 @@ def explore_run(lib: str, site: str) -> dict:
             "loadavg_before": [round(x, 2) for x in load0], "loadavg_after": [round(x, 2) for x in os.getloadavg()]}
 
 
+def first_frame(page) -> dict:
+    """When the page's first live frame came, and how much of that was the browser's WebGL start-up
+    (``getContext``: a cold SwiftShader start takes from 0.06 to over 1 s here, whatever the page)."""
+    r = page.js("({nav: performance.getEntriesByType('navigation')[0].startTime, script: brdfzLive.scriptStartMs,"
+                " first: brdfzLive.firstFrameMs, context: brdfzLive.marks.context, init: brdfzLive.marks.init})")
+    return {"first_frame_ms_since_script_start": round(r["first"] - r["script"], 1),
+            "webgl_context_ms": round(r["context"] - r["script"], 1),
+            "after_context_ms": round(r["first"] - r["context"], 1),
+            "script_start_ms_since_navigation": round(r["script"] - r["nav"], 1)}
+
+
 def browser_run(site: str, screenshot: str | None) -> dict:
     from brdfz.edit.browser import ExplorerPage, unavailable
 
@@ -96,6 +109,10 @@ def browser_run(site: str, screenshot: str | None) -> dict:
     if why:
         return {"skipped": why}
     load0 = os.getloadavg()
+    starts = []
+    for _ in range(FIRST_FRAME_RUNS - 1):  # a fresh browser each time: the first frame only
+        with ExplorerPage(site) as page:
+            starts.append(first_frame(page))
     t0 = time.perf_counter()
     with ExplorerPage(site) as page:
         opened_s = time.perf_counter() - t0
@@ -103,6 +120,7 @@ def browser_run(site: str, screenshot: str | None) -> dict:
         first = page.js("({script: brdfzLive.scriptStartMs, first: brdfzLive.firstFrameMs, log: brdfzLive.log.slice(),"
                         " marks: brdfzLive.marks,"
                         " renderer: brdfzLive.gl.getParameter(brdfzLive.gl.RENDERER)})")
+        starts.append(first_frame(page))
         settled_at = page.js("performance.now()")
         names = page.js("E.map(e => e.name)")
         picks = [names[k] for k in range(10, len(names), max(1, len(names) // OPENED))][:OPENED]
@@ -117,6 +135,7 @@ def browser_run(site: str, screenshot: str | None) -> dict:
             page.select(names[0])
             page.page.screenshot(path=screenshot)
         errors = list(page.errors)
+    since_script = sorted(r["first_frame_ms_since_script_start"] for r in starts)
     def median(kind):
         v = sorted(f["ms"] for o in opened for f in o["frames"] if f["lights"] == kind)
         return v[len(v) // 2] if v else None
@@ -125,6 +144,8 @@ def browser_run(site: str, screenshot: str | None) -> dict:
             "first_frame_ms_since_navigation": round(first["first"], 1),
             "script_start_ms_since_navigation": round(first["script"], 1),
             "first_frame_ms_since_script_start": round(first["first"] - first["script"], 1),
+            "first_frame_runs": starts,
+            "first_frame_ms_since_script_start_median": since_script[len(since_script) // 2],
             "first_frames": first["log"], "page_marks_ms_since_navigation": {k: round(v, 1) for k, v in first["marks"].items()}, "first_full_frame_ms_since_navigation": round(settled_at, 1),
             "opened": opened, "quick_frame_ms_median": median("quick"), "full_frame_ms_median": median("environment"),
             "fine_frames_ms_median": median("fine"),
@@ -148,6 +169,10 @@ def markdown(res: dict) -> str:
               f"  - first live frame {b['first_frame_ms_since_navigation']} ms after navigation "
               f"({b['first_frame_ms_since_script_start']} ms after the page's script started); "
               f"frames: {b['first_frames']}",
+              f"  - first live frame after the page's script started, {len(b['first_frame_runs'])} fresh browsers: "
+              f"median {b['first_frame_ms_since_script_start_median']} ms; each (ms, of which the WebGL context "
+              "start-up): " + ", ".join(f"{r['first_frame_ms_since_script_start']} ({r['webgl_context_ms']})"
+                                       for r in b["first_frame_runs"]),
               f"  - {len(b['opened'])} more entries opened: quick frame median {b['quick_frame_ms_median']} ms, "
               f"full frame ({b['resolution']} px, the full light set) median {b['full_frame_ms_median']} ms, "
               f"the fine set's batches in all median {b['fine_frames_ms_median']} ms",

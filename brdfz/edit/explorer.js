@@ -31,16 +31,28 @@ function halfToFloat(h) {
 }
 
 // a mainNet entry: its packed network; a latent: its decoded grid (float16 RGB, u fastest, then v,
-// then w), which the texture gets as it is and the plots read as the texture unit does
+// then w), which the texture gets as it is and the plots read as the texture unit does. A grid is
+// decoded when first used: the first frame does not wait for the library's other 80 grids.
 function decodeEntry(e) {
   if (e.net) {
     const P = new Float32Array(bytesOf(e.net).buffer), o = P.length - 8;
-    return { P, groups: e.groups, post: Array.from(P.subarray(o, o + 4)), shift: Array.from(P.subarray(o + 4, o + 7)) };
+    return { kind: "net", P, groups: e.groups, post: Array.from(P.subarray(o, o + 4)),
+             shift: Array.from(P.subarray(o + 4, o + 7)) };
   }
   if (e.grid) {
-    const halves = new Uint16Array(bytesOf(e.grid).buffer), table = new Float64Array(halves.length);
-    for (let k = 0; k < halves.length; k++) table[k] = halfToFloat(halves[k]);
-    return { halves, table, size: LIVE.decoded_grid, post: e.post, shift: [0, 0, 0] };
+    let halves = null, table = null;
+    return {
+      kind: "grid", size: LIVE.decoded_grid, post: e.post, shift: [0, 0, 0],
+      get halves() { if (!halves) halves = new Uint16Array(bytesOf(e.grid).buffer); return halves; },
+      get table() {
+        if (!table) {
+          const h = this.halves;
+          table = new Float64Array(h.length);
+          for (let k = 0; k < h.length; k++) table[k] = halfToFloat(h[k]);
+        }
+        return table;
+      },
+    };
   }
   return null;
 }
@@ -102,7 +114,7 @@ function postStep(y, view, ci, co) {
 // an entry's f_r at features x with cos theta_i, cos theta_o
 function evalEntry(view, x, ci, co) {
   if (ci <= 0 || co <= 0) return [0, 0, 0];
-  return postStep(view.table ? gridMapped(view, x) : packedMapped(view, x), view, ci, co);
+  return postStep(view.kind === "grid" ? gridMapped(view, x) : packedMapped(view, x), view, ci, co);
 }
 
 // the packed network (viewer.py's layout) on features x: its mapped output
@@ -174,19 +186,22 @@ function initLive() {
   const R = LIVE.resolution;
   canvas.width = R; canvas.height = R;
   const gl = canvas.getContext("webgl2", { antialias: false, preserveDrawingBuffer: true });
+  live.marks.context = performance.now();  // the browser's WebGL start-up, before any of the page's work
   if (!gl) { live.error = "this browser has no WebGL2: no live view"; return; }
   if (!gl.getExtension("EXT_color_buffer_float")) { live.error = "no float render targets (EXT_color_buffer_float): no live view"; return; }
   // float32 grids need the linear-filtering extension; half floats always filter
   const f32 = !!gl.getExtension("OES_texture_float_linear");
   const maxVec4 = Math.floor(gl.getParameter(gl.MAX_UNIFORM_BLOCK_SIZE) / 16);
-  NETS.forEach((n, i) => { if (n && n.P && (n.P.length / 4 > maxVec4 || n.groups.length > 9 || Math.max(...n.groups) > 16)) NETS[i] = null; });
-  const np = Math.max(1, ...NETS.map(n => n && n.P ? n.P.length / 4 : 0));
+  NETS.forEach((n, i) => { if (n && n.kind === "net" && (n.P.length / 4 > maxVec4 || n.groups.length > 9 || Math.max(...n.groups) > 16)) NETS[i] = null; });
+  const np = Math.max(1, ...NETS.map(n => n && n.kind === "net" ? n.P.length / 4 : 0));
   const maxl = Math.max(1, LIVE.environment.directions.length, LIVE.quick.directions.length, LIVE.point.directions.length);
   const vs = $("quad-vert").textContent.trim();
-  live.table = program(gl, vs, shaderSource("table-frag", `#define NP ${np}\n`));
-  gl.uniformBlockBinding(live.table, gl.getUniformBlockIndex(live.table, "Net"), 0);
+  // the network grid's shader is compiled when a mainNet entry is first shown: a latent's first
+  // frame does not wait for it
+  live.tableSource = [vs, shaderSource("table-frag", `#define NP ${np}\n`)];
   live.prog = program(gl, vs, shaderSource("live-frag", `#define MAXL ${maxl}\n`));
   live.tone = program(gl, vs, $("tonemap-frag").textContent.trim());
+  live.marks.shaders = performance.now();
   live.np = np;
   live.ubo = gl.createBuffer();
   gl.bindBuffer(gl.UNIFORM_BUFFER, live.ubo);
@@ -248,7 +263,7 @@ function initLive() {
 function ensureGrid(slot, i) {
   if (live.gridOf[slot] === i) return;
   const gl = live.gl, t0 = performance.now();
-  if (NETS[i].table) {
+  if (NETS[i].kind === "grid") {
     const [NU, NV, NW] = NETS[i].size;
     gl.bindTexture(gl.TEXTURE_3D, live.grids[slot]);
     gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
@@ -261,6 +276,10 @@ function ensureGrid(slot, i) {
   const [NU, NV, NW] = LIVE.grid, f32 = live.f32;
   gl.bindTexture(gl.TEXTURE_3D, live.grids[slot]);
   gl.texImage3D(gl.TEXTURE_3D, 0, f32 ? gl.RGBA32F : gl.RGBA16F, NU, NV, NW, 0, gl.RGBA, f32 ? gl.FLOAT : gl.HALF_FLOAT, null);
+  if (!live.table) {
+    live.table = program(gl, ...live.tableSource);
+    gl.uniformBlockBinding(live.table, gl.getUniformBlockIndex(live.table, "Net"), 0);
+  }
   const buf = new Float32Array(live.np * 4);
   buf.set(NETS[i].P);
   gl.bindBuffer(gl.UNIFORM_BUFFER, live.ubo);
@@ -373,7 +392,7 @@ function finish(t0, set, n, R, quick) {
   live.drawn = { a: E[a].name, b: E[b].name, view, mode: live.mode, lights: set, n_lights: n,
                  resolution: R, quick: !!quick, yaw: live.yaw, pitch: live.pitch, ms };
   live.log.push({ entry: E[a].name, lights: set, quick: !!quick, ms: Math.round(ms * 10) / 10, grids: live.gridMs.length });
-  const grid = NETS[a].table ? `${NETS[a].size.join("x")} RGB16F (decoded)` : `${LIVE.grid.join("x")} ${live.gridFormat} (its network)`;
+  const grid = NETS[a].kind === "grid" ? `${NETS[a].size.join("x")} RGB16F (decoded)` : `${LIVE.grid.join("x")} ${live.gridFormat} (its network)`;
   $("livenote").textContent = `last frame ${ms.toFixed(0)} ms: ${n} light${n > 1 ? "s" : ""}, ` +
     `${R}x${R} pixels${quick ? " (quick frame)" : ""}; grid ${grid}`;
 }
