@@ -17,7 +17,7 @@
    numpy (``model``: a latent's decoded grid, a mainNet read through the page's network grid).
 3. The network grid's size: each mainnet entry through 32 x 16 x 8, 48 x 24 x 12 (the page's) and
    64 x 32 x 16 feature grids against per-pixel evaluation, 128 x 128, 32 lights (numpy only).
-4. The decoded grid's size: latent entries (the four above and six released MERL latents of the
+4. The decoded grid's size: latent entries (the four above and the 80 released MERL latents of the
    100-entry library of ``explorer_scale.py``) through decoded grids of several sizes against their
    decoder per pixel, 64 x 64, 32 lights, with the bytes each puts in the page per latent; and the
    hyperNet's mainNet on the network grid (what the page showed for latents before).
@@ -52,9 +52,8 @@ FINETUNE = "200"
 CHOICE_RESOLUTION = 64
 SWEEP_RESOLUTION = 128
 SWEEP = ((32, 16, 8), (48, 24, 12), (64, 32, 16))
-DECODED_SWEEP = ((32, 16, 8), (40, 20, 8), (48, 16, 8), (48, 20, 6), (40, 20, 10), (48, 20, 8), (56, 20, 8),
-                 (48, 24, 8), (48, 24, 12))
-MERL_PICKS = (0, 13, 27, 41, 55, 69)  # of the 100-entry library's 80 released latents
+DECODED_SWEEP = ((32, 16, 8), (48, 20, 8), (40, 20, 10), (48, 16, 10), (40, 16, 12), (32, 20, 12), (48, 20, 10),
+                 (48, 24, 12))
 
 
 def brdfz(*args):
@@ -155,7 +154,7 @@ def main():
         build_library(lib100)
     big = read_archive(lib100)
     merl = [e for e in big.entries if e.kind == "latent"]
-    cases = [(arc, e) for e in arc.entries if e.kind == "latent"] + [(big, merl[k]) for k in MERL_PICKS]
+    cases = [(arc, e) for e in arc.entries if e.kind == "latent"] + [(big, e) for e in merl]
     choice = []
     for a, e in cases:
         t = time.perf_counter()
@@ -172,6 +171,8 @@ def main():
         print(choice[-1], flush=True)
     sizes = {"x".join(map(str, g)): {"nodes": int(np.prod(g)), "bytes_per_latent": grid_bytes(g),
                                      "min_db": min(c["psnr_vs_decoder_db"]["x".join(map(str, g))] for c in choice),
+                                     "p10_db": round(float(np.percentile([c["psnr_vs_decoder_db"]["x".join(map(str, g))]
+                                                                             for c in choice], 10)), 2),
                                      "median_db": float(np.median([c["psnr_vs_decoder_db"]["x".join(map(str, g))]
                                                                    for c in choice]))}
              for g in DECODED_SWEEP}
@@ -208,6 +209,8 @@ def main():
           + f" | {c['hypernet_mainnet_on_the_network_grid_db']} |" for c in choice]
     L += ["| **min** | " + " | ".join(f"**{sizes[k]['min_db']}**" for k in keys) + " | "
           + f"{min(c['hypernet_mainnet_on_the_network_grid_db'] for c in choice)} |",
+          "| 10th percentile | " + " | ".join(f"{sizes[k]['p10_db']:.2f}" for k in keys) + " | "
+          + f"{float(np.percentile([c['hypernet_mainnet_on_the_network_grid_db'] for c in choice], 10)):.2f} |",
           "| median | " + " | ".join(f"{sizes[k]['median_db']:.2f}" for k in keys) + " | "
           + f"{float(np.median([c['hypernet_mainnet_on_the_network_grid_db'] for c in choice])):.2f} |",
           "| KB per latent (base64 float16) | " + " | ".join(f"{sizes[k]['bytes_per_latent'] / 1e3:.1f}" for k in keys)

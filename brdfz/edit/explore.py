@@ -11,7 +11,7 @@ latent interpolation.
 
 Computed here, once: the thumbnails (point evaluations of each decoder: 48 x 48 under 8 lights,
 about 9,700 points), the blend steps (32 x 32: about 4,300), the albedo quadrature (2,304 points)
-and what the page evaluates live: a latent's decoded values on the page's feature grid (7,680
+and what the page evaluates live: a latent's decoded values on the page's feature grid (9,600
 decoder points, float16) or a mainNet entry's own network (2,259 weights, which the page evaluates
 itself). The data sit in index.html (one
 JSON block, with the page's script and shaders), the images in thumbs/ and steps/.
