@@ -32,7 +32,7 @@ SMALL = ["--resolution", "20", "--step-resolution", "12", "--lights", "4", "--pa
          "--neighbours", "3"]
 RGL = "cardboard_rgb.bsdf"
 MIN_DB = 35.0
-# A latent's live view against its decoder per pixel (96 px, 16 lights): 52.7-63.5 dB measured on
+# A latent's live view against its decoder per pixel (96 px, 16 lights): 54.6-65.9 dB measured on
 # this module's latents; the hyperNet's mainNet on the page's grid, which the page used to show,
 # was 15.0-36.7 dB from it
 DECODER_DB = 45.0

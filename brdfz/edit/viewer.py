@@ -51,9 +51,10 @@ LIVE_GRID = (48, 24, 12)
 # A latent entry's decoded values travel in the page, so their grid is sized for the page's size
 # budget: 9,600 nodes are 77 KB per entry as base64 float16 (6.1 MB for 80 latents; the network
 # grid's 13,824 would be 8.8 MB). Measured on 84 latents against the decoder evaluated per pixel,
-# it is the best of the sizes up to 9,600 nodes in the worst case (41.1 dB), the tenth percentile
-# and the median (58.2 dB): theta_h needs the finest steps (highlights), phi_d more than 8 (the
-# sheen of fabrics) (benchmarks/explorer_live.py; docs/explorer.md).
+# it has the best median (58.2 dB) and tenth percentile of the sizes up to 9,600 nodes, and a worst
+# case (41.1 dB) within 1 dB of the best one (32x20x12, whose median is 55.3 dB): theta_h needs the
+# finest steps (highlights), phi_d more than 8 (the sheen of fabrics) (benchmarks/explorer_live.py;
+# docs/explorer.md).
 DECODED_GRID = (48, 20, 10)
 POINT_LIGHT = np.array([-0.6, -0.5, 0.62])  # point-light mode before any drag: upper left, camera side
 POINT_IRRADIANCE = np.pi  # a white Lambertian (f_r = 1/pi) then shows radiance cos(theta_i)
