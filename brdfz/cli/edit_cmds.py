@@ -261,8 +261,9 @@ def explore_cmd(library, output, neighbours, pairs, steps, resolution, step_reso
 
     The latent entries of one model are drawn as a 2-D map (first two principal components of
     the latents), mainnet entries in a strip below it, each a rendered sphere framed by the colour
-    of its energy (max directional albedo). A click opens the entry live: a WebGL2 sphere its
-    mainNet renders (environment or point light, drag to rotate), the incidence-plane polar plot
+    of its energy (max directional albedo). A click opens the entry live: a WebGL2 sphere rendered
+    by the entry itself (a mainnet entry's own network; a latent entry's decoded values on a
+    48x20x10 grid; environment or point light, drag to rotate), the incidence-plane polar plot
     and the (theta_h, theta_d) slice, alone or against another entry; its nearest entries and a
     slider that blends with one of them.
     """
