@@ -10,7 +10,11 @@ basis fitted on the NBRDF tables *not* evaluated here (3k float32 per BRDF; the 
 1,096,216 float32, is shared data). The other baselines come from the shipped results files when
 --reuse-results is given (the released encoder's latent, NPF's 3,264 bytes and the mixed8 mainnet
 of ``brdfz encode --mode mainnet``, each measured there by the same protocol), else they are left
-out. Writes the rows and per-set means as JSON and the curves as SVG (no matplotlib needed).
+out. Writes the rows and per-set means as JSON and the curves as SVG (no matplotlib needed) with
+the writer of ``brdfz bench --curves`` (``brdfz.bench.curves``). What this script adds to the bench's
+``--methods brdfz-level,pca,npf,paper-np`` curves: each level's CHECK score and CPU time, what
+``--target-psnr`` would store, a PCA basis fitted on the NBRDF tables left out, and the baselines
+reused from the results files.
 
     python benchmarks/size_curve.py --nbrdf aluminium,gray-plastic --rgl chm_light_blue_rgb \\
         --reuse-results --json benchmarks/results/size-curve.json --svg benchmarks/results/size-curve.svg
@@ -20,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -59,7 +62,8 @@ def material_row(job):
         lv = get_level(lvn)
         t, c = time.perf_counter(), time.process_time()
         entry, check, _ = encode_level(obs, lv, rt, EncodeSettings(level=lvn), path, name)
-        row["levels"][lvn] = {"bytes": entry_bytes(entry), "psnr": scorer.psnrs(decode_entry(entry, runtime=rt)),
+        row["levels"][lvn] = {"bytes": entry_bytes(entry), "shared_bytes": level_shared_bytes(lvn),
+                              "psnr": scorer.psnrs(decode_entry(entry, runtime=rt)),
                               "check_psnr": round(check, 2), "wall_s": round(time.perf_counter() - t, 1),
                               "cpu_s": round(time.process_time() - c, 1)}
         print(f"{name} {lvn}: {row['levels'][lvn]}", file=sys.stderr, flush=True)
@@ -72,6 +76,14 @@ def material_row(job):
             row["pca"][str(k)] = {"bytes": 12 * k, "shared_bytes": basis.shared_bytes(k),
                                   "psnr": scorer.psnrs(basis.reconstruct(coeffs, name))}
     return row
+
+
+def level_shared_bytes(level_name):
+    """What a level's entries share: the latent level, the decoder; the mainNets, nothing."""
+    from brdfz.levels import get_level
+    from brdfz.runtime.model import NPRuntime
+
+    return len(NPRuntime().decoder_bytes) if get_level(level_name).kind == "latent" else 0
 
 
 def fit_pca(nbrdf_dir, exclude, kmax, path):
@@ -122,7 +134,15 @@ def series(rows):
                     "shared_bytes": items[0].get("shared_bytes", 0)}
 
         levels = [lv for lv in sel[0]["levels"]]
-        d["brdfz levels"] = [p for p in (mean_point(lv, [r["levels"].get(lv) for r in sel]) for lv in levels) if p]
+        shared = {lv: level_shared_bytes(lv) for lv in levels}
+
+        def level_item(r, lv):
+            item = r["levels"].get(lv)
+            if item is None or "shared_bytes" in item:
+                return item
+            return dict(item, shared_bytes=shared[lv])  # a row written before levels carried it
+
+        d["brdfz levels"] = [p for p in (mean_point(lv, [level_item(r, lv) for r in sel]) for lv in levels) if p]
         ks = list(sel[0]["pca"])
         d["PCA"] = [p for p in (mean_point(f"k={k}", [r["pca"].get(k) for r in sel]) for k in ks) if p]
         for b in ("released-latent", "npf", "mainnet-shipped"):
@@ -152,62 +172,38 @@ def target_summary(rows, targets):
     return out
 
 
-COLORS = {"brdfz levels": "#d62728", "PCA": "#1f77b4", "released-latent": "#2ca02c", "npf": "#9467bd",
-          "mainnet-shipped": "#ff7f0e"}
+# size_curve's series as families of the bench's curves (brdfz.bench.curves): the same colours
+# and vocabulary as `brdfz bench --curves`, whose method families these points correspond to.
+FAMILIES = {"brdfz levels": ("brdfz-level", "brdfz encode --level"),
+            "PCA": ("pca", "PCA (basis fitted on the NBRDF tables not shown)"),
+            "released-latent": ("released-latent", "the released encoder's latent (the paper's method)"),
+            "npf": ("npf", "NPF"),
+            "mainnet-shipped": ("brdfz-mainnet", "brdfz encode --mode mainnet (mixed8)")}
+
+
+def as_curves(curves):
+    """The per-set series of :func:`series` in the bench's curve format, drawn by its SVG writer."""
+    from brdfz.bench.curves import X_LABEL, Y_LABEL, shared_text
+
+    groups = []
+    for s, c in curves.items():
+        fams = []
+        for name, pts in c["series"].items():
+            family, title = FAMILIES.get(name, (name, name))
+            points = [{"method": f"{family} {p['label']}", "label": p["label"], "bytes": p["bytes"],
+                       "shared_bytes": p["shared_bytes"], "psnr": dict(zip(ENVS, p["psnr"])),
+                       "n": len(c["inputs"])} for p in pts]
+            fams.append({"family": family, "title": title, "points": points, "shared": shared_text(points)})
+        groups.append({"name": s, "materials": c["inputs"], "families": fams})
+    return {"x": X_LABEL, "y": Y_LABEL, "environments": list(ENVS), "groups": groups}
 
 
 def svg(curves, path):
     """Panels set x environment, x = bytes per entry (log), y = mean rendering PSNR."""
-    sets = list(curves)
-    pw, ph, ml, mt = 330, 240, 50, 30
-    W, H = ml + 3 * (pw + 20), mt + len(sets) * (ph + 60) + 90
-    parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="11">',
-             f'<rect width="{W}" height="{H}" fill="white"/>']
-    x0, x1 = math.log10(10), math.log10(30000)
-    for si, s in enumerate(sets):
-        ser = curves[s]["series"]
-        ys = [v for pts in ser.values() for p in pts for v in p["psnr"]]
-        lo, hi = math.floor(min(ys) / 5) * 5, math.ceil(max(ys) / 5) * 5
-        for ei, env in enumerate(ENVS):
-            ox, oy = ml + ei * (pw + 20), mt + si * (ph + 60)
-            parts.append(f'<rect x="{ox}" y="{oy}" width="{pw}" height="{ph}" fill="none" stroke="#888"/>')
-            parts.append(f'<text x="{ox + pw / 2}" y="{oy - 8}" text-anchor="middle">{s} ({len(curves[s]["inputs"])} inputs), {env}</text>')
+    from brdfz.bench.curves import write_svg
 
-            def X(b):
-                return ox + (math.log10(max(b, 10)) - x0) / (x1 - x0) * pw
-
-            def Y(v):
-                return oy + ph - (v - lo) / (hi - lo) * ph
-
-            for b in (10, 100, 1000, 10000):
-                parts.append(f'<line x1="{X(b):.1f}" y1="{oy}" x2="{X(b):.1f}" y2="{oy + ph}" stroke="#eee"/>')
-                parts.append(f'<text x="{X(b):.1f}" y="{oy + ph + 14}" text-anchor="middle">{b:g} B</text>')
-            for v in range(int(lo), int(hi) + 1, 5):
-                parts.append(f'<line x1="{ox}" y1="{Y(v):.1f}" x2="{ox + pw}" y2="{Y(v):.1f}" stroke="#eee"/>')
-                parts.append(f'<text x="{ox - 4}" y="{Y(v) + 4:.1f}" text-anchor="end">{v}</text>')
-            for name, pts in ser.items():
-                c = COLORS.get(name, "#333")
-                xy = [(X(p["bytes"]), Y(p["psnr"][ei])) for p in pts]
-                if len(xy) > 1:
-                    parts.append('<polyline fill="none" stroke="%s" stroke-width="1.5" points="%s"/>'
-                                 % (c, " ".join(f"{a:.1f},{b:.1f}" for a, b in xy)))
-                for (a, b), p in zip(xy, pts):
-                    parts.append(f'<circle cx="{a:.1f}" cy="{b:.1f}" r="3" fill="{c}"><title>{name} {p["label"]}: '
-                                 f'{p["bytes"]:.0f} B, {p["psnr"][ei]} dB</title></circle>')
-                    if name == "brdfz levels":
-                        parts.append(f'<text x="{a + 4:.1f}" y="{b - 4:.1f}" fill="{c}" font-size="9">{p["label"]}</text>')
-    ly = H - 75
-    legend = [("brdfz levels", "brdfz encode --level (tiny: latent + 3.2 MB shared decoder; others standalone)"),
-              ("PCA", "PCA k = 1.. (12k B per BRDF + (k+2) x 4.4 MB shared basis)"),
-              ("released-latent", "released encoder's latent (28 B + 3.2 MB shared decoder)"),
-              ("npf", "NPF (3,264 B, no shared data)"), ("mainnet-shipped", "brdfz encode --mode mainnet (mixed8)")]
-    for i, (k, text) in enumerate(legend):
-        parts.append(f'<circle cx="{ml + 6}" cy="{ly + 13 * i - 4}" r="4" fill="{COLORS[k]}"/>'
-                     f'<text x="{ml + 16}" y="{ly + 13 * i}">{text}</text>')
-    parts.append(f'<text x="{ml}" y="{H - 8}">x: bytes per entry (log); y: mean rendering PSNR (dB), '
-                 f'benchmarks/PROTOCOL.md</text></svg>')
-    with open(path, "w") as f:
-        f.write("\n".join(parts) + "\n")
+    write_svg(as_curves(curves), path, force=True,
+              title="brdfz levels, PCA, NPF and the released latent: benchmarks/PROTOCOL.md (128 x 128, 512 lights)")
 
 
 def main(argv=None):

@@ -28,7 +28,7 @@ class BenchSpec:
 
 def start_worker(spec: BenchSpec) -> None:
     from ..bench.methods import BenchContext, MethodUnavailable, build_method
-    from ..bench.runner import MethodState, build_scenes
+    from ..bench.material import MethodState, build_scenes
 
     lines: list = []
     ctx = BenchContext(pca_k=spec.pca_k, reference_path=spec.reference_path, materials=spec.materials,
@@ -53,7 +53,7 @@ def start_worker(spec: BenchSpec) -> None:
 
 
 def bench_job(task):
-    from ..bench.runner import bench_material
+    from ..bench.material import bench_material
 
     index, material = task
     spec, lines = _WORKER["spec"], _WORKER["lines"]

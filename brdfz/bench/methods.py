@@ -212,6 +212,17 @@ def expand_method_names(spec, ctx: BenchContext) -> list[str]:
     return [n for n in names if not (n in seen or seen.add(n))]
 
 
+def family_of(name: str) -> str:
+    """The family a concrete method belongs to (``pca-k3`` -> ``pca``, ``brdfz-level-tiny`` ->
+    ``brdfz-level``); a method of no family is its own."""
+    load_methods()
+    info = METHODS.get(name)
+    if info is not None and info.expand is None:
+        return name
+    fam = _family_of(name)
+    return fam.name if fam is not None else name
+
+
 def _family_of(name: str) -> MethodInfo | None:
     for info in METHODS.values():
         if info.pattern and re.fullmatch(info.pattern, name):

@@ -6,6 +6,7 @@ import io
 import json
 
 from ..fileio import atomic_output
+from .curves import curve_data, markdown_section
 
 
 def human_bytes(n: int) -> str:
@@ -73,7 +74,9 @@ def text_table(report: dict, per_material: bool = True) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def markdown(report: dict) -> str:
+def markdown(report: dict, curves_image: str | None = None) -> str:
+    """The report as markdown; with a curve of two points or more (or ``curves_image``, the
+    drawn figure's path relative to the markdown file), a PSNR-against-bytes section too."""
     m = report["machine"]
     p = report["protocol"]
     envs = ", ".join(f"{e['name']} ({e['lights']} lights)" for e in p["envmaps"])
@@ -109,6 +112,9 @@ def markdown(report: dict) -> str:
                 "| " + " | ".join(header[1:]) + " |", "|---|" + "---:|" * (len(header) - 2)]
         out += ["| " + " | ".join(str(c) for c in r[1:]) + " |" for r in body]
     out += [""]
+    curves = report.get("curves") or curve_data(report)
+    if curves_image or any(len(f["points"]) > 1 for g in curves["groups"] for f in g["families"]):
+        out += markdown_section(curves, curves_image)
     split_of = {m["name"]: m["split"] for m in report["materials"]}
     header, body = _rows(report, per_material=True, splits=False)
     body = [r for r in body if not str(r[0]).startswith("MEAN")]

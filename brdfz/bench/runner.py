@@ -6,16 +6,16 @@ import datetime
 import os
 import platform
 import sys
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..brdf import MerlTable
 from ..errors import BrdfzError, FormatError
+from .curves import curve_data
 from .envmap import Envmap
-from .methods import BenchContext, MethodUnavailable, build_method, expand_method_names
-from .render import DEFAULT_LIGHTS, DEFAULT_RESOLUTION, LitSphere, lookup_values, psnr, table_rmse
+from .material import BenchOptions, MethodState, bench_material, build_scenes
+from .methods import BenchContext, MethodUnavailable, build_method, expand_method_names, family_of
 
 INPUT_EXTENSIONS = (".binary", ".bsdf")
 
@@ -158,114 +158,6 @@ def machine_info() -> dict:
             "python": platform.python_version(), "numpy": np.__version__}
 
 
-@dataclass
-class BenchOptions:
-    resolution: int = DEFAULT_RESOLUTION
-    n_lights: int = DEFAULT_LIGHTS
-    images_dir: str | None = None
-    force: bool = False
-    renderer: str = "project"  # "project" (LitSphere) | "mitsuba" (brdfz.mitsuba.bench)
-    spp: int = 64  # Mitsuba only
-
-
-@dataclass
-class MethodState:
-    name: str
-    method: object = None
-    skipped: str | None = None
-    notes: list = field(default_factory=list)
-
-
-def image_paths(images_dir: str, material: str, env: str, method: str | None) -> list[str]:
-    base = os.path.join(images_dir, f"{material}__{env}")
-    if method is None:
-        return [base + "__reference.exr"]
-    return [base + f"__{method}.exr", base + f"__{method}.png"]
-
-
-@dataclass
-class MaterialRun:
-    """What one material gave: its rows, the notes of methods that failed on it, and the methods
-    found unavailable on it (the run skips them from that material on)."""
-
-    rows: list = field(default_factory=list)
-    notes: list = field(default_factory=list)  # (method name, note)
-    unavailable: dict = field(default_factory=dict)  # method name -> reason
-    lines: list = field(default_factory=list)  # progress lines a worker hands back
-
-
-def build_scenes(envmaps: list[Envmap], options: BenchOptions, progress=None) -> list:
-    """One scene per environment (its lights or Mitsuba sphere): the same from the same inputs."""
-    if options.renderer == "mitsuba":
-        from ..mitsuba.bench import mitsuba_scenes
-
-        return mitsuba_scenes(envmaps, options.resolution, options.spp, log=progress)
-    return [LitSphere(env, options.resolution, options.n_lights) for env in envmaps]
-
-
-def bench_material(mat: Material, index: int, total: int, states: list, scenes: list, options: BenchOptions,
-                   progress) -> MaterialRun:
-    """Every method of ``states`` on one material: its reference rendered under every scene, each
-    method's decoded table rendered and scored against it. A method that turns out unavailable is
-    dropped from ``states`` (``method = None``) for the materials this process runs next."""
-    out = MaterialRun()
-    t0 = time.perf_counter()
-    ref = mat.load()
-    load_s = time.perf_counter() - t0
-    progress(f"[{index + 1}/{total}] {mat.name}: loaded in {load_s:.1f} s")
-    ref_flat = lookup_values(ref)
-    ref_imgs = [sc.render_reference(mat, ref_flat) if hasattr(sc, "render_reference") else sc.render(ref_flat)
-                for sc in scenes]
-    if options.renderer == "mitsuba":
-        from ..mitsuba.bench import pseudo_rows
-
-        out.rows += pseudo_rows(mat.name, scenes)
-    if options.images_dir:
-        from .exr import write_exr
-
-        for sc, img in zip(scenes, ref_imgs):
-            write_exr(image_paths(options.images_dir, mat.name, sc.envmap.name, None)[0],
-                      img.astype(np.float32), force=options.force)
-    for st in states:
-        if st.method is None:
-            continue
-        m = st.method
-        try:
-            m.prepare(ref)
-            t0 = time.perf_counter()
-            enc = m.encode(ref)
-            t1 = time.perf_counter()
-            dec = m.decode(enc)
-            t2 = time.perf_counter()
-        except MethodUnavailable as e:
-            st.skipped, st.method = e.message, None
-            out.unavailable[st.name] = e.message
-            progress(f"skipping {st.name}: {e.message}")
-            continue
-        except BrdfzError as e:
-            msg = f"{st.name} failed on {mat.name}: {e}"
-            out.notes.append((st.name, msg))
-            progress(msg)
-            out.rows.append({"material": mat.name, "method": st.name, "error": str(e)})
-            continue
-        flat = lookup_values(dec, ref.valid)
-        imgs = [sc.render(flat) for sc in scenes]
-        ps = {sc.envmap.name: _num(psnr(r, i, sc.sphere.mask)) for sc, r, i in zip(scenes, ref_imgs, imgs)}
-        row = {
-            "material": mat.name, "method": st.name, "bytes": int(enc.nbytes),
-            "shared_bytes": int(getattr(m, "shared_bytes", 0)), "psnr": ps,
-            "table_rmse": _num(table_rmse(ref, dec)),
-            "encode_s": round(t1 - t0, 4), "decode_s": round(t2 - t1, 4),
-        }
-        out.rows.append(row)
-        progress(f"[{index + 1}/{total}] {mat.name}: {st.name:14s} "
-                 + " ".join(f"{k} {_fmt_db(v)}" for k, v in ps.items())
-                 + f"  rmse {row['table_rmse']:.4f}  enc {row['encode_s']:.2f} s dec {row['decode_s']:.2f} s")
-        if options.images_dir:
-            _write_images(options, mat.name, st.name, scenes, ref_imgs, imgs)
-    return out
-
-
 def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx: BenchContext,
               options: BenchOptions | None = None, progress=None, command: str | None = None, jobs: int = 1,
               on_material=None) -> dict:
@@ -346,7 +238,7 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
             for n in st.method.notes():
                 if n not in notes:
                     notes.append(n)
-    return {
+    report = {
         "brdfz_bench": 1,
         "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         "machine": machine_info(),
@@ -363,7 +255,8 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
             "envmaps": [{"name": sc.envmap.name, "source": sc.envmap.source, "sha256_16": sc.envmap.digest(),
                          "lights": len(sc.lights), "terms": sc.n_terms} for sc in scenes],
         },
-        "methods": [{"name": st.name, "description": getattr(st.method, "description", ""),
+        "methods": [{"name": st.name, "family": family_of(st.name),
+                     "description": getattr(st.method, "description", ""),
                      "shared_bytes": int(getattr(st.method, "shared_bytes", 0))}
                     for st in states if st.method is not None],
         "skipped": [{"name": st.name, "reason": st.skipped} for st in states if st.skipped],
@@ -376,6 +269,8 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         "summary_by_split": _by_split(materials, results, states, scenes),
         "notes": notes,
     }
+    report["curves"] = curve_data(report)
+    return report
 
 
 def _renderer_text(options, scenes) -> str:
@@ -396,16 +291,6 @@ def _by_split(materials, results, states, scenes) -> dict:
     envs = [sc.envmap.name for sc in scenes]
     return {sp: summarize([r for r in results if r["material"] in mats], names, envs)
             for sp, mats in splits.items()}
-
-
-def _num(x: float):
-    """JSON-safe float: inf -> None (reported as 'inf' in text)."""
-    x = float(x)
-    return None if not np.isfinite(x) else round(x, 4)
-
-
-def _fmt_db(v) -> str:
-    return "inf" if v is None else f"{v:.2f}"
 
 
 def summarize(results: list[dict], method_names: list[str], env_names: list[str]) -> list[dict]:
@@ -430,15 +315,3 @@ def summarize(results: list[dict], method_names: list[str], env_names: list[str]
             "decode_s": round(float(np.mean([r["decode_s"] for r in rows])), 4),
         })
     return out
-
-
-def _write_images(options, material, method, scenes, ref_imgs, imgs):
-    from .exr import write_exr
-    from .png import auto_exposure, error_map, side_by_side, tonemap, write_png
-
-    for sc, r, i in zip(scenes, ref_imgs, imgs):
-        exr_path, png_path = image_paths(options.images_dir, material, sc.envmap.name, method)
-        write_exr(exr_path, i.astype(np.float32), force=options.force)
-        ex = auto_exposure(r, sc.sphere.mask)
-        write_png(png_path, side_by_side(tonemap(r, ex), tonemap(i, ex), error_map(r, i, sc.sphere.mask)),
-                  force=options.force)

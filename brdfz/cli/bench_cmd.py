@@ -30,7 +30,9 @@ def _split_list(values) -> list[str]:
               help="Equirectangular EXR environment (repeatable); 'default' = the embedded map "
                    "(used when no --envmap is given).")
 @click.option("--methods", "methods", multiple=True, metavar="LIST",
-              help="Comma-separated method names, 'pca' (= pca-k for each --pca-k) or 'all' (default).")
+              help="Comma-separated method names, 'pca' (= pca-k for each --pca-k), 'brdfz-level' (= "
+                   "brdfz-level-tiny .. -max, what brdfz encode --level makes; a mainNet level is a 10-30 s "
+                   "fit per material, so not in all) or 'all' (default; --list-methods says which are in it).")
 @click.option("--pca-k", "pca_k", default="1,2,3,4,5", show_default=True, metavar="K,..",
               help="PCA components per channel for the 'pca' family.")
 @click.option("--pca-train", type=click.Choice(["auto", "reference", "analytic"]), default="auto",
@@ -52,6 +54,12 @@ def _split_list(values) -> list[str]:
               help="Write EXR renders and PNG previews (reference | reconstruction | error map).")
 @click.option("--plot", "plot_out", type=click.Path(dir_okay=False), default=None, metavar="OUT.png",
               help="Per-material PSNR bars and PSNR vs bytes (needs matplotlib).")
+@click.option("--curves", "curves_out", type=click.Path(dir_okay=False), default=None, metavar="OUT.svg",
+              help="PSNR against bytes per entry (log x): one line per method family (pca over its k, "
+                   "brdfz-level over its levels; one point for npf, paper-np, brdfz-latent, ...), one panel per "
+                   "environment and split; shared data (a decoder, a basis) in the legend, not in the bytes. "
+                   "An SVG, and the same name with .png when matplotlib is installed; the points are in "
+                   "--json's 'curves' (always) and --markdown's tables.")
 @click.option("--renderer", type=click.Choice(["project", "mitsuba"]), default="project", show_default=True,
               help="project: the sphere renderer of benchmarks/PROTOCOL.md; mitsuba: Mitsuba 3 with the brdfz "
                    "plugin (RGL references through Mitsuba's measured plugin; a noise-floor row).")
@@ -66,7 +74,7 @@ def _split_list(values) -> list[str]:
 @quiet_option
 @verbose_option
 def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution, n_lights, reference_path,
-          json_out, md_out, images_dir, plot_out, renderer, spp, model_path, no_per_material, list_methods, jobs, force, quiet,
+          json_out, md_out, images_dir, plot_out, curves_out, renderer, spp, model_path, no_per_material, list_methods, jobs, force, quiet,
           verbose):
     """Compare representations of measured BRDFs by size and by their look under light.
 
@@ -77,10 +85,12 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     Protocol: benchmarks/PROTOCOL.md. With -j N the materials are benched in N worker
     processes; the report is the same for every N but for its timing columns.
     """
+    from ..bench.curves import write_png, write_svg
     from ..bench.envmap import load_envmap
+    from ..bench.material import image_paths
     from ..bench.methods import METHODS, BenchContext, load_methods
     from ..bench.report import markdown, plot_available, text_table, to_json, write_plot, write_text
-    from ..bench.runner import BenchOptions, collect_materials, image_paths, run_bench
+    from ..bench.runner import BenchOptions, collect_materials, run_bench
     from ..errors import BrdfzError, OutputExistsError
 
     bar = None
@@ -105,7 +115,13 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
         raise BrdfzError("--pca-k values must be >= 1")
     if n_lights < 1 or n_lights & (n_lights - 1):
         raise BrdfzError(f"--lights must be a power of two, got {n_lights}")
-    for out in (json_out, md_out, plot_out):
+    curves_png = None
+    if curves_out:
+        stem, ext = os.path.splitext(curves_out)
+        if curves_out == "-" or ext.lower() == ".png":
+            raise BrdfzError("--curves takes the SVG's path (the PNG is written next to it)", curves_out)
+        curves_png = stem + ".png" if plot_available() else None
+    for out in (json_out, md_out, plot_out, curves_out, curves_png):
         if out and out != "-" and os.path.exists(out) and not force:
             raise OutputExistsError("already exists; use -f to overwrite", out)
     demo = not inputs and not analytic_names
@@ -153,7 +169,17 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     if json_out:
         write_text(json_out, to_json(report), force)
     if md_out:
-        write_text(md_out, markdown(report), force)
+        image = None
+        if curves_out:  # linked from the markdown file's folder
+            image = (curves_out if md_out == "-" else
+                     os.path.relpath(os.path.abspath(curves_out), os.path.dirname(os.path.abspath(md_out))))
+        write_text(md_out, markdown(report, image), force)
+    if curves_out:
+        write_svg(report["curves"], curves_out, force, title=command)
+        if curves_png:
+            write_png(report["curves"], curves_png, force, title=command)
+        else:
+            log(f"note: matplotlib is not installed: {curves_out} only, no PNG (pip install 'brdfz[plot]')")
     if plot_out:
         if plot_available():
             write_plot(report, plot_out, force)
