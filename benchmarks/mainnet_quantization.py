@@ -141,7 +141,7 @@ def _model_with_hypernet() -> str | None:
     rt = NPRuntime()
     if rt.has("hypernet"):
         return None
-    return os.path.join(os.path.dirname(HERE), "brdfz", "models", "np7")
+    return os.path.join(os.path.dirname(HERE), "brdfz", "models", "npbrdf")
 
 
 _LINE = re.compile(r"\[\d+/\d+\] (\S+): mainnet-(\S+)\s+default ([\d.]+) grace ([\d.]+) uffizi ([\d.]+)\s+rmse ([\d.]+)")
@@ -201,7 +201,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", default="", help="comma-separated material names")
     ap.add_argument("--model", default=None,
                     help="model folder with a hypernet.onnx (default: the shipped default model if it has "
-                         "one, else brdfz/models/np7)")
+                         "one, else brdfz/models/npbrdf)")
     ap.add_argument("--variants", default=",".join(VARIANTS), help="dtypes to run (float16 is the baseline)")
     ap.add_argument("--resolution", type=int, default=128)
     ap.add_argument("--lights", type=int, default=512)

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Reproduces the shipped model (brdfz/models/np7): corpus -> training -> export -> hyperNet.
+# Reproduces brdfz's own earlier model, brdfz-np7 (no longer shipped; written to runs/np7-model):
+# corpus -> training -> export -> hyperNet.
 # Needs ../shared (reference model, RGL files) and the train extra. About 110 minutes on 2 cores
 # (tables ~15, training ~90, hyperNet ~3).
 set -euo pipefail
@@ -37,9 +38,9 @@ brdfz export-model runs/np7/checkpoint.pt -o runs/np7-v1 --name brdfz-np7-v1 -f
 brdfz train $CACHE/train-set --exclude-held-out --val $CACHE/val-f0.25 -o runs/np7-stage2 \
   --init-from runs/np7-v1 --steps "${STEPS2:-10000}" --batch 16 --targets 2048 --lr 2.5e-4 \
   --seed 1 --precision bf16 --log-every 50 --val-every 500 --ckpt-every 250 ${RESUME2:+--resume}
-brdfz export-model runs/np7-stage2/checkpoint.pt -o brdfz/models/np7 --name brdfz-np7-v2 -f
+brdfz export-model runs/np7-stage2/checkpoint.pt -o runs/np7-model --name brdfz-np7-v2 -f
 
 # 4. The hyperNet (mainnet mode), distilled from the stage-2 decoder; the int8 decoder.
-brdfz train-hypernet runs/np7-stage2/checkpoint.pt $CACHE/train-set --model-dir brdfz/models/np7 \
+brdfz train-hypernet runs/np7-stage2/checkpoint.pt $CACHE/train-set --model-dir runs/np7-model \
   --steps "${HYPER_STEPS:-5000}" --exclude-held-out
-python -c "from brdfz.model.export import quantize_decoder; quantize_decoder('brdfz/models/np7')"
+python -c "from brdfz.model.export import quantize_decoder; quantize_decoder('runs/np7-model')"

@@ -119,7 +119,7 @@ def encode_mainnet_level(obs, level: Level, seed: int = 0, runtime=None, table=N
                          name: str | None = None):
     """A MainnetEntry of ``level`` fitted to the input, and its info (errors, CHECK score).
 
-    ``runtime``: a model with a hyperNet (brdfz-np7) for the default topology's start; ``table``:
+    ``runtime``: a model with a hyperNet (the shipped npbrdf) for the default topology's start; ``table``:
     the input's table (:func:`observations_table`) when already made."""
     from .archive import MainnetEntry
     from .runtime.mainnet.convert import ConvertSettings, _start_layers, fit_table

@@ -225,17 +225,41 @@ def test_edit_errors(work):
     assert not (work / "e.brdfz").exists()
 
 
-def test_a_model_without_traits_says_so(work):
-    """Traits belong to the model they were made for: brdfz-np7 has none."""
-    from edit_data import encode_analytic
+def _model_without_traits(folder):
+    """A model folder of its own: the released model's graphs under another identity (a second
+    doc_string field in the decoder's protobuf changes its bytes, not its graph), with no traits."""
+    import hashlib
+    import os
+    import shutil
 
-    np7 = work / "np7"
-    np7.mkdir()
-    encode_analytic(np7, ["ggx-red-plastic"], model="np7")
-    out = np7 / "ggx-red-plastic.brdfz"
-    one_line_error(brdfz("edit", out, "--trait", "glossy=0.5", "-o", work / "np7-edit.brdfz"),
+    from conftest import REPO
+
+    shutil.copytree(os.path.join(REPO, "brdfz", "models", "npbrdf"), folder)
+    decoder = folder / "decoder.onnx"
+    data = decoder.read_bytes() + b"\x32\x09no traits"
+    decoder.write_bytes(data)
+    manifest = json.loads((folder / "model.json").read_text())
+    del manifest["traits"]
+    manifest["name"] = "no-traits"
+    manifest["decoder_sha256"] = manifest["mainnet"]["decoder_sha256"] = hashlib.sha256(data).hexdigest()
+    (folder / "model.json").write_text(json.dumps(manifest))
+    return folder
+
+
+def test_a_model_without_traits_says_so(work):
+    """Traits belong to the model they were made for: a model folder without them says so."""
+    from brdfz.corpus.analytic import materialize_analytic
+
+    model = _model_without_traits(work / "no-traits-model")
+    materialize_analytic(str(work), names=["ggx-red-plastic"])
+    out = work / "no-traits.brdfz"
+    r = brdfz("encode", work / "ggx-red-plastic.binary", "--model", model, "--embed-model", "--no-refine",
+              "--no-correction", "-o", out, "-q")
+    assert r.returncode == 0, r.stderr
+    one_line_error(brdfz("edit", out, "--trait", "glossy=0.5", "-o", work / "no-traits-edit.brdfz"),
                    "has no trait directions")
     one_line_error(brdfz("edit", out, "--list-traits"), "has no trait directions")
+    assert not (work / "no-traits-edit.brdfz").exists()
 
 
 # --------------------------------------------------------------------------------------- near

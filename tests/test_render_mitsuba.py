@@ -61,9 +61,6 @@ def library(tables, tmp_path_factory):
         out = d / f"{name}-{mode}.brdfz"
         args = ["encode", "--mode", mode, tables[name], "-o", out]
         r = CliRunner().invoke(cli, [str(a) for a in args])
-        if r.exit_code and mode == "mainnet" and "hyperNet" in r.output:
-            # The default model may ship without a hyperNet; the previous shipped model has one.
-            r = CliRunner().invoke(cli, [str(a) for a in args + ["--model", os.path.join(REPO, "brdfz", "models", "np7")]])
         assert r.exit_code == 0, r.output
         parts.append(out)
     lib = d / "lib.brdfz"

@@ -65,7 +65,7 @@ def _default_output(path: str, new_ext: str) -> str:
 @click.option("--name", "entry_name", default=None, help="Entry name (default: input file name without extension).")
 @click.option("--embed-model", is_flag=True, help="Embed the ONNX decoder: a self-contained archive.")
 @click.option("--model", "model_path", default=None,
-              help="Model folder or shipped model name (default: npbrdf in latent mode, np7 in mainnet mode).")
+              help="Model folder or shipped model name (default: npbrdf, the released model, in both modes).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("-k", "--keep", is_flag=True, help="Keep input files (the default).")
 @click.option("--rm", "remove_input", is_flag=True, help="Remove input files after a successful encode.")

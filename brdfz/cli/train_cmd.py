@@ -50,7 +50,7 @@ def _need_torch():
               help="End this run at that step (checkpointed; the schedule still spans --steps).")
 @click.option("--init-from", type=click.Path(exists=True),
               help="Start from these weights (a checkpoint.pt or an exported model folder such as "
-                   "brdfz/models/np7) with a fresh optimizer and schedule; the architecture is theirs "
+                   "brdfz/models/npbrdf) with a fresh optimizer and schedule; the architecture is theirs "
                    "(--latent-dim/--dec-width/--dec-depth are ignored).")
 def train(inputs, out_dir, val_inputs, exclude, exclude_held_out, steps, batch_materials, n_targets, lr,
           latent_dim, dec_width, dec_depth, seed, device, precision, log_every, val_every, ckpt_every, resume,
@@ -114,7 +114,7 @@ def _load_init(path: str):
 @click.command("export-model")
 @click.argument("checkpoint", type=click.Path(exists=True, dir_okay=False))
 @click.option("-o", "--out-dir", required=True, type=click.Path(file_okay=False))
-@click.option("--name", required=True, help="Model name/version, e.g. brdfz-np7-v1.")
+@click.option("--name", required=True, help="Model name/version, e.g. my-npbrdf-v1.")
 @force_option
 def export_model_cmd(checkpoint, out_dir, name, force):
     """Export a checkpoint to the ONNX graphs of a model folder."""

@@ -147,7 +147,7 @@ _SPACES: dict = {}
 def space_for_entry(entry, archive=None) -> LatentSpace:
     """The latent space that decodes ``entry``: the runtime decoding uses, or else any model
     shipped with brdfz whose decoder matches the entry's model identity (so that an entry of an
-    older shipped model, e.g. brdfz-np7, is still found, and says it has no traits)."""
+    model shipped with brdfz is still found, and one without traits says so)."""
     from ..codec import runtime_for
 
     key = model_key(entry)

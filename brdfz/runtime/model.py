@@ -25,10 +25,10 @@ from .session import make_session
 
 PACKAGE_MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "models")
 DEFAULT_MODEL = "npbrdf"  # latent mode: the paper's released model (benchmarks/latent_released.py)
-# mainnet mode starts from brdfz-np7's encoder and hyperNet: on the NBRDF and RGL sets its mainNets
-# rendered better than those started from the hyperNet distilled from the released decoder (docs/results.md,
-# "Quality and size"). A mainNet needs no shared model, so which model made it is invisible to readers.
-DEFAULT_MAINNET_MODEL = "np7"
+# Mainnet mode starts from the same model: its encoder's latent through the hyperNet distilled from
+# the released decoder (docs/results.md, "Mainnet mode: the start"). A mainNet needs no shared
+# model, so which model started it is invisible to readers.
+DEFAULT_MAINNET_MODEL = "npbrdf"
 CHUNK = 1 << 16
 # A full-grid encoder's mean is estimated from at most this many valid entries (a random,
 # seeded subset): the mean of 2^18 encoder outputs is within rendering noise of the mean of
