@@ -69,7 +69,9 @@ def _split_list(values) -> list[str]:
               help="Model folder or shipped model name for brdfz-latent/brdfz-mainnet (default: each mode's own).")
 @click.option("--no-per-material", is_flag=True, help="Only the mean rows on stdout.")
 @click.option("--list-methods", is_flag=True, help="List the registered methods and exit.")
-@make_jobs_option("one material", "Each worker builds its own methods and lights and has cores / N threads.")
+@make_jobs_option("one material", "Each worker builds its own methods and lights and has cores / N threads. "
+                                  "The no-argument demo uses one worker per core unless -j is given (its "
+                                  "methods keep less than two cores busy in one process).")
 @force_option
 @quiet_option
 @verbose_option
@@ -156,6 +158,9 @@ def bench(inputs, envmaps, methods, pca_k, pca_train, analytic_names, resolution
     argv = sys.argv[2:] if sys.argv[1:2] == ["bench"] else None  # None: called through the API
     command = ("brdfz bench " + " ".join(_quote(a) for a in argv)).strip() if argv is not None else "brdfz bench"
     from ..batch.workers import resolve_jobs
+
+    if demo and click.get_current_context().get_parameter_source("jobs") == click.core.ParameterSource.DEFAULT:
+        jobs = 0  # the demo is the first run a newcomer sees: measured 1.27x faster on 2 cores, same report
 
     with Progress(len(materials), "benchmarking", quiet) as bar:
         report = run_bench(materials, envs, list(methods) or ["all"], ctx,
