@@ -264,12 +264,19 @@ def write_png(curves: dict, path: str, force: bool = False, title: str = "") -> 
     if title:
         fig.suptitle(_cut(title, int(4.2 * len(envs) * 120 / 8)), fontsize=10)
     fig.tight_layout(rect=(0, 0.06 * len(legend) / max(1, len(groups)), 1, 1))
+    save_png(fig, path, force)
+    return True
+
+
+def save_png(fig, path: str, force: bool = False) -> None:
+    """Write a matplotlib figure as PNG, all at once (rendered in memory, then an atomic write)."""
+    import matplotlib.pyplot as plt
+
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=120)
     plt.close(fig)
     with atomic_output(path, force=force) as f:
         f.write(buf.getvalue())
-    return True
 
 
 # --- markdown ------------------------------------------------------------------------------------

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import io
 import json
 
 from ..fileio import atomic_output
-from .curves import curve_data, markdown_section
+from .curves import curve_data, markdown_section, save_png
 
 
 def human_bytes(n: int) -> str:
@@ -197,9 +196,5 @@ def write_plot(report: dict, path: str, force: bool = False) -> bool:
     ax2.set_title("PSNR vs size")
     ax2.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    plt.close(fig)
-    with atomic_output(path, force=force) as f:
-        f.write(buf.getvalue())
+    save_png(fig, path, force)
     return True
