@@ -31,6 +31,15 @@ PALETTE = ("#e377c2", "#17becf", "#bcbd22", "#7f7f7f", "#393b79", "#637939", "#8
 
 # --- the data ------------------------------------------------------------------------------------
 
+
+def mean_psnr(rows: list[dict], envs) -> dict:
+    """Mean PSNR of result rows per environment (None where any row has none), as reports show it."""
+    out = {}
+    for e in envs:
+        vals = [r["psnr"][e] for r in rows]
+        out[e] = None if any(v is None for v in vals) else round(float(np.mean(vals)), 4)
+    return out
+
 def point_label(method: str, family: str) -> str:
     """``pca-k3`` in family ``pca`` -> ``k3``; a method that is its own family keeps its name."""
     if method != family and method.startswith(family + "-"):
@@ -58,10 +67,7 @@ def curve_data(report: dict) -> dict:
                     and "error" not in r and r.get("bytes", 0) > 0]
             if not rows:
                 continue
-            psnr = {}
-            for e in envs:
-                vals = [r["psnr"][e] for r in rows]
-                psnr[e] = None if any(v is None for v in vals) else round(float(np.mean(vals)), 4)
+            psnr = mean_psnr(rows, envs)
             fam = family[method]
             families.setdefault(fam, []).append({
                 "method": method, "label": point_label(method, fam),

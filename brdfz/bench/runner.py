@@ -12,7 +12,7 @@ import numpy as np
 
 from ..brdf import MerlTable
 from ..errors import BrdfzError, FormatError
-from .curves import curve_data
+from .curves import curve_data, mean_psnr
 from .envmap import Envmap
 from .material import BenchOptions, MethodState, bench_material, build_scenes
 from .methods import BenchContext, MethodUnavailable, build_method, expand_method_names, family_of
@@ -299,10 +299,7 @@ def summarize(results: list[dict], method_names: list[str], env_names: list[str]
         rows = [r for r in results if r["method"] == name and "error" not in r]
         if not rows:
             continue
-        ps = {}
-        for e in env_names:
-            vals = [r["psnr"][e] for r in rows]
-            ps[e] = None if any(v is None for v in vals) else round(float(np.mean(vals)), 4)
+        ps = mean_psnr(rows, env_names)
         all_vals = [v for v in ps.values()]
         out.append({
             "method": name, "n": len(rows),
