@@ -99,14 +99,15 @@ def fit_pca(nbrdf_dir, exclude, kmax, path):
 
 
 def reused(rows):
-    """Per input: the released encoder's latent, NPF and the shipped mixed8 mainnet from the results
-    files of docs/results.md (same protocol, same code)."""
+    """Per input: the released encoder's latent, NPF and ``brdfz encode --mode mainnet`` from the
+    results files of docs/results.md (same protocol, same code; the mainnet is what the
+    ``default`` level stores, measured by ``brdfz bench``, a cross-check of this script)."""
     lat = {}
     for f in ("2026-12-16-latent-released.json", "2026-12-16-latent-released-rgl.json"):
         with open(os.path.join(RESULTS, f)) as fh:
             lat.update({r["name"]: r for r in json.load(fh)["rows"]})
-    with open(os.path.join(RESULTS, "2026-12-16b-mainnet-quantization-mixed8.json")) as fh:
-        mn = {r["material"]: r for r in json.load(fh)["results"] if r["method"] == "mainnet-mixed8"}
+    with open(os.path.join(RESULTS, "2026-12-18-mainnet-highlight.json")) as fh:
+        mn = {r["material"]: r for r in json.load(fh)["results"] if r["method"] == "brdfz-mainnet"}
     for r in rows:
         base = {}
         if r["name"] in lat:

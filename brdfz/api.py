@@ -287,6 +287,7 @@ def encode_settings(mode: str = "latent", *, level: str | None = None, max_bytes
     arguments, checked: contradictory ones raise :class:`~brdfz.errors.BrdfzError`."""
     from .codec import EncodeSettings
     from .levels import LEVEL_NAMES
+    from .runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS
 
     if mode not in MODES:
         raise BrdfzError(f"unknown mode {mode!r} (one of {', '.join(MODES)})")
@@ -302,7 +303,7 @@ def encode_settings(mode: str = "latent", *, level: str | None = None, max_bytes
     return EncodeSettings(mode=mode, refine=refine, refine_iterations=iterations, refine_objective=refine_objective,
                           correction=(mode == "latent") if correction is None else correction, fraction=fraction,
                           seed=seed, mainnet_dtype=mainnet_dtype,
-                          finetune_steps=1000 if finetune_steps is None else finetune_steps,
+                          finetune_steps=DEFAULT_FINETUNE_STEPS if finetune_steps is None else finetune_steps,
                           level=level, max_bytes=max_bytes, target_psnr=target_psnr,
                           # a level's own fine-tuning steps unless some are asked for
                           level_steps=finetune_steps if knob else None)
@@ -323,7 +324,7 @@ def encode(source, mode: str = "latent", *, name: str | None = None, level: str 
     :class:`brdfz.Observations`.
 
     ``mode``: "latent" (7 numbers for the shipped decoder, seconds) or "mainnet" (a standalone
-    network of about 2.5 KB, ``finetune_steps`` of fine-tuning, 1,000 by default). The size knob
+    network of about 2.5 KB, ``finetune_steps`` of fine-tuning per candidate fit, 1,500 by default). The size knob
     (docs/size-knob.md) instead picks the representation: ``level`` ("tiny", "small", "default",
     "large", "max"), or the best level whose one-entry file fits ``max_bytes``, and/or the smallest
     whose CHECK renders reach ``target_psnr`` dB. ``refine``/``iterations``/``refine_objective``:

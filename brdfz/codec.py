@@ -11,6 +11,7 @@ import numpy as np
 from .archive.storage import DEFAULT_MAINNET_DTYPE
 from .brdf import MerlTable, Observations
 from .errors import BrdfzError, ModelError
+from .runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS
 from .runtime.model import NPRuntime, observation_arrays
 from .runtime.refine import OBJECTIVES, RefineSettings
 
@@ -36,7 +37,7 @@ class EncodeSettings:
     fraction: float = 1.0  # keep this fraction of observations (sparse-input experiments)
     seed: int = 0
     mainnet_dtype: str = DEFAULT_MAINNET_DTYPE
-    finetune_steps: int = 1000
+    finetune_steps: int = DEFAULT_FINETUNE_STEPS
     # The size knob (brdfz.levels, docs/size-knob.md): a named level, the best level within a byte
     # budget, and/or the smallest level whose CHECK renders reach a PSNR. None: mode/dtype as above.
     level: str | None = None
@@ -175,8 +176,9 @@ def prepare_observations(obs: Observations, settings: EncodeSettings, source_fil
 
 
 def encode_prepared(obs: Observations, runtime: NPRuntime, settings: EncodeSettings,
-                    source_file: str = "", name: str | None = None) -> EncodeResult:
-    """Encode observations that :func:`prepare_observations` returned, in the settings' mode."""
+                    source_file: str = "", name: str | None = None, widths=None) -> EncodeResult:
+    """Encode observations that :func:`prepare_observations` returned, in the settings' mode.
+    ``widths``: mainnet mode's topology (default: the hyperNet's, 4-16-32-32-16-3)."""
     from .archive import LatentEntry
 
     mean_cos_input = runtime.uses_mean_cos(obs)
@@ -203,10 +205,10 @@ def encode_prepared(obs: Observations, runtime: NPRuntime, settings: EncodeSetti
         entry = LatentEntry(entry_name, np.asarray(z, np.float32), runtime.sha256, runtime.name,
                             _rounded_errors(metadata), correction=correction_block(correction, mean_cos_input))
     else:
-        from .runtime.mainnet import INTERPOLANT_POINTS, interpolant_points, mainnet_from_latent
+        from .runtime.mainnet.encode import mainnet_widths
+        from .runtime.mainnet.input_fit import fit_input
         from .runtime.refine import refine_mapped
 
-        x, y = observation_arrays(obs)
         z = mu
         if settings.refine:
             t1 = time.perf_counter()
@@ -215,21 +217,14 @@ def encode_prepared(obs: Observations, runtime: NPRuntime, settings: EncodeSetti
             z, _ = refine_mapped(runtime, xm, ym, mu, logvar, rs)
             seconds["refine"] = time.perf_counter() - t1
         t2 = time.perf_counter()
-        dense = None
-        if obs.interpolant is not None:  # e.g. an RGL file: its own interpolation covers grazing angles
-            dense = interpolant_points(obs.interpolant, INTERPOLANT_POINTS, settings.seed)
-        from .runtime.mainnet.quantization import QUANTIZED_DTYPES
-        from .runtime.mainnet.quantized import render_score
-
-        layers, info = mainnet_from_latent(
-            runtime, z, x, y, settings, dense=dense,
-            teacher=lambda xp: runtime.decode_at_mainnet_features(xp, z, mean_cos_input),
-            score=render_score(obs) if settings.mainnet_dtype in QUANTIZED_DTYPES else None)
+        layers, info = fit_input(obs, runtime, z, widths or mainnet_widths(runtime), settings.mainnet_dtype,
+                                 settings.finetune_steps, settings.seed, mean_cos_input)
         seconds["mainnet"] = time.perf_counter() - t2
-        metadata["errors"].update(info)
-        # A mainnet entry is meant to be tiny: keep only what identifies how it was made.
+        # A mainnet entry is meant to be tiny: keep only what identifies how it was made, its
+        # errors and its CHECK score (what --target-psnr and brdfz info read).
         metadata["encoder"] = {k: metadata["encoder"][k] for k in ("mode", "mainnet_dtype", "finetune_steps", "seed")}
-        metadata["errors"] = {k: v for k, v in metadata["errors"].items() if k.endswith("mapped_rmse")}
+        metadata["encoder"]["objective"] = info["objective"]
+        metadata["errors"] = {k: v for k, v in info.items() if k.endswith("mapped_rmse") or k == "check_psnr"}
         from .archive import MainnetEntry
 
         entry = MainnetEntry(entry_name, layers, settings.mainnet_dtype, _rounded_errors(metadata))

@@ -176,10 +176,10 @@ def test_encode_settings_refuse_contradictions():
         encode_settings(level="small", max_bytes=500)
     with pytest.raises(brdfz.BrdfzError, match="unknown level"):
         encode_settings(level="huge")
-    # a level's own fine-tuning unless steps are asked for; the mode's 1,000 otherwise
+    # a level's own fine-tuning unless steps are asked for; the mode's 1,500 otherwise
     assert encode_settings(level="small").level_steps is None
     assert encode_settings(level="small", finetune_steps=50).level_steps == 50
-    assert encode_settings("mainnet").finetune_steps == 1000
+    assert encode_settings("mainnet").finetune_steps == 1500
 
 
 def test_the_cli_decodes_what_the_api_decodes(tmp_path, latent_paint):

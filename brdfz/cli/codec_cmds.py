@@ -42,8 +42,10 @@ def _default_output(path: str, new_ext: str) -> str:
                    "when it renders better. --no-correction: a plain latent entry.")
 @click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed8", "mixed", "int8", "float32"]), default=DEFAULT_MAINNET_DTYPE,
               show_default=True, help="mainnet weight storage.")
-@click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1000, show_default=True,
-              help="mainnet: fine-tuning steps on the observations.")
+@click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1500, show_default=True,
+              help="mainnet and the mainNet levels: Adam steps of each candidate fit (the highlight fit to the "
+                   "input's table; for an RGL file also the mapped fit to its samples; the one whose CHECK "
+                   "renders are best is stored). 0: the hyperNet's network.")
 @click.option("--level", type=click.Choice(["tiny", "small", "default", "large", "max"]), default=None,
               help="Size knob (docs/size-knob.md): tiny = the latent entry (~80 B + shared decoder), "
                    "small / default / large / max = standalone mainNets of about 0.95 / 2.5 / 8.5 / 16 KB "

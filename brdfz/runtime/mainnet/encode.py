@@ -89,7 +89,7 @@ def _subset(n: int, k: int, seed: int, salt: int) -> np.ndarray:
     return np.sort(np.random.default_rng([seed, salt]).choice(n, size=k, replace=False))
 
 
-def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, score=None):
+def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, score=None, init=None):
     """hyperNet(z) -> fine-tune on the observations (x, y) -> round to ``settings.mainnet_dtype``.
 
     ``dense`` (x, y), when given, are points of the source's own continuous BRDF
@@ -107,6 +107,8 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, sc
     by default ``runtime.decode_mapped(x, z)``, right when the model's features are the mainNet's.
     ``score(layers)``: how well a candidate quantized network renders (``quantized.render_score``),
     with its mapped RMSE on the evaluation subset what the int8 dtypes choose their network by.
+    ``init``: the start (default: the hyperNet's mainNet for z), e.g. that start resized to another
+    topology.
     """
     if teacher is None:
         def teacher(xp):
@@ -118,7 +120,7 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, sc
         raise BrdfzError(f"unknown mainnet dtype {dtype!r} (one of {', '.join(DTYPES)})")
     x = np.ascontiguousarray(x, np.float32)
     y = np.ascontiguousarray(y, np.float32)
-    init = hypernet_layers(runtime, z)
+    init = hypernet_layers(runtime, z) if init is None else init
     ev = _subset(x.shape[0], EVAL_POINTS, seed, 2)
     xe, ye = x[ev], y[ev]
     init_q = _stored_or_none(init, dtype)

@@ -1,0 +1,153 @@
+"""A mainNet fitted to an input so that its renders keep the highlights (``brdfz encode --mode
+mainnet`` and the mainNet levels of ``--level / --max-bytes / --target-psnr``).
+
+Candidates, all started from the hyperNet's mainNet for the input's latent (resized to the
+topology asked for, ``resize``), and the one stored is the one whose renders under the CHECK
+environments (``runtime.guard``; never a bench environment) come closest to the input's own:
+
+1. the ``highlight`` fit (``convert.fit_table``) on the input as a dense MERL table: 80% of the
+   bins drawn by the linear render error a mapped error causes there, so sharp peaks keep their
+   height. Fitting the plain mapped-domain error instead left the default mainNet more than 1 dB
+   below the latent entry under some bench environment on 6 of the 40 NBRDF tables (worst -7.0 dB,
+   polyurethane-foam); the highlight fit is above it on all 6 (docs/size-knob.md);
+2. for an input whose dense table is its own interpolation (an RGL file), also the mapped fit on
+   its measured samples plus points of that interpolation (``encode.mainnet_from_latent``): the
+   interpolation at the bin centres reaches 1e6-1e7 1/sr at grazing angles where the samples peak
+   at 1e5 (aurora_white_rgb), and the highlight fit chases it there (5-12 dB below the mapped fit
+   on that file); on others (chm_light_blue_rgb, f_r ~ 600 at theta_h = 0) it is the highlight fit
+   that keeps the peak. The CHECK renders chose the better of the two on the 3 files compared;
+   otherwise, when the highlight fit renders worse than its start, the plain mapped fit on the
+   table (on two RGL files the highlight objective's dim regions overshoot);
+3. the start itself, rounded to the storage dtype.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ...errors import BrdfzError
+
+FIT_POINTS = 65536  # bins of the dense table fitted on, as brdfz convert
+DEFAULT_FINETUNE_STEPS = 1500  # Adam steps of each candidate's float16 fit
+
+
+def observations_table(obs):
+    """A dense MERL table of the input: its own interpolation at the bin centres when it has one
+    (an RGL file: what renderers use, defined at grazing angles its samples leave empty), else its
+    observations put into their bins (a MERL table's measured entries)."""
+    from ...brdf import MerlTable, merl_index
+
+    if obs.interpolant is not None:
+        # Clipped at the largest measured value per channel: an RGL file's interpolation reaches
+        # 1e5-4e5 1/sr at grazing theta_d (cardboard_rgb: 425,810, where its samples peak at 1,280),
+        # and fitted to such spikes a mainNet overshoots far from them (-37 dB on that file).
+        top = np.max(obs.rgb, axis=0) if len(obs) else np.full(3, np.inf)
+
+        def fn(th, td, pd):
+            return np.minimum(np.asarray(obs.interpolant(th, td, pd), np.float64), top)
+
+        return MerlTable.from_function(fn, name=obs.name, chunk=1 << 17)
+    rgb = np.full((90, 90, 180, 3), np.nan)
+    i, j, k = merl_index(obs.theta_h, obs.theta_d, obs.phi_d)
+    rgb[i, j, k] = obs.rgb
+    return MerlTable.from_rgb(rgb, name=obs.name)
+
+
+def check_renders(obs):
+    from ..guard import CHECK, GenericRenders
+
+    return GenericRenders(obs, CHECK)
+
+
+def check_psnr_of_layers(obs, layers, check=None) -> float:
+    """Mean PSNR (dB) of a mainNet's renders under the CHECK environments against the input's."""
+    from ...features import angle_features, unmap_values
+    from .network import mainnet_eval_numpy
+
+    if layers is None:
+        return float("-inf")
+    check = check or check_renders(obs)
+    x = angle_features(*check.angles).astype(np.float32)
+    with np.errstate(all="ignore"):
+        v = check.score(unmap_values(mainnet_eval_numpy(layers, x).astype(np.float64)))
+    return float(v) if np.isfinite(v) else float("-inf")
+
+
+def resize(start, widths, seed: int = 0):
+    """The hyperNet's mainNet ``start`` as a network of ``widths`` (None when it cannot be)."""
+    from ..model import merl_grid_features
+    from .network import widths_of
+    from .resize import resize_layers
+
+    if start is None or widths_of(start) == tuple(widths):
+        return start
+    return resize_layers(start, widths, merl_grid_features()[::97], seed)
+
+
+def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE_STEPS, seed: int = 0,
+              mean_cos_input: bool = False, table=None):
+    """(stored float32 layers, info) of the best candidate (module docstring) for the input ``obs``.
+
+    ``runtime``: the model with the hyperNet (``None``: a seeded random start, the highlight fit
+    only); ``z``: the input's latent in it. info: the errors metadata of the stored network
+    (mapped RMSEs, ``check_psnr``) plus ``objective``: "highlight", "mapped" (on the table),
+    "samples" (mapped, on the measured samples) or "start"."""
+    from .convert import ConvertSettings, _start_layers, fit_table
+    from .encode import mainnet_widths
+    from .quantized import stored_or_none
+
+    widths = tuple(int(w) for w in widths)
+    start = None
+    if runtime is not None:
+        start = resize(_start_layers(runtime, z, mainnet_widths(runtime)), widths, seed)
+    table = observations_table(obs) if table is None else table
+    check = check_renders(obs)
+    settings = ConvertSettings(dtype=dtype, steps=int(steps), seed=seed, objective="highlight", points=FIT_POINTS)
+    candidates = []  # (CHECK dB, order, objective, layers, info)
+
+    def add(objective, layers, info):
+        score = check_psnr_of_layers(obs, layers, check)
+        candidates.append((score, -len(candidates), objective, layers, dict(info, check_psnr=round(score, 2))))
+        return score
+
+    high = add("highlight", *fit_table(table, settings, start=start, widths=widths))
+    start_q = stored_or_none(start, dtype) if start is not None else None
+    floor = check_psnr_of_layers(obs, start_q, check)
+    if steps > 0 and obs.interpolant is not None and runtime is not None and start is not None:
+        add("samples", *_samples_fit(obs, runtime, z, start, dtype, steps, seed, mean_cos_input))
+    elif steps > 0 and high < floor:
+        add("mapped", *fit_table(table, dataclasses.replace(settings, objective="mapped"), start=start,
+                                 widths=widths))
+    if start_q is not None:
+        candidates.append((floor, -len(candidates), "start", start_q, {"check_psnr": round(floor, 2)}))
+    score, _, objective, layers, info = max(candidates, key=lambda c: (c[0], c[1]))
+    if layers is None or not np.isfinite(score):
+        raise BrdfzError(f"no {dtype} mainNet of {'-'.join(map(str, widths))} renders the input")
+    return layers, dict(info, objective=objective)
+
+
+def _samples_fit(obs, runtime, z, start, dtype, steps, seed, mean_cos_input):
+    """The mapped fit on the measured samples and points of the input's own interpolation."""
+    from ..model import observation_arrays
+    from .encode import INTERPOLANT_POINTS, mainnet_from_latent
+    from .quantization import QUANTIZED_DTYPES
+    from .quantized import render_score
+    from .sampling import interpolant_points
+
+    x, y = observation_arrays(obs)
+    dense = interpolant_points(obs.interpolant, INTERPOLANT_POINTS, seed)
+    settings = _FitSettings(dtype, steps, seed)
+    layers, info = mainnet_from_latent(
+        runtime, z, x, y, settings, dense=dense, init=start,
+        teacher=lambda xp: runtime.decode_at_mainnet_features(xp, z, mean_cos_input),
+        score=render_score(obs) if dtype in QUANTIZED_DTYPES else None)
+    return layers, {k: v for k, v in info.items() if k.endswith("mapped_rmse")}
+
+
+@dataclasses.dataclass
+class _FitSettings:
+    mainnet_dtype: str
+    finetune_steps: int
+    seed: int

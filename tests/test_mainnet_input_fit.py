@@ -1,0 +1,105 @@
+"""The mainNet fit of ``--mode mainnet`` and the mainNet levels (``runtime.mainnet.input_fit``):
+its candidates and the choice among them by CHECK renders, on a real analytic table and a real
+RGL file, with the shipped model's hyperNet and torch (or numpy) fine-tuning.
+
+Few steps keep the tests short: what the candidates gain at full length is measured by the bench
+(docs/size-knob.md)."""
+
+import os
+
+import numpy as np
+import pytest
+
+from brdfz.runtime.mainnet import input_fit
+from brdfz.runtime.mainnet.network import DEFAULT_WIDTHS, widths_of
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEMO_RGL = os.path.join(HERE, "..", "brdfz", "demo", "aurora_white_rgb.bsdf")
+STEPS = 20
+
+
+@pytest.fixture(scope="module")
+def runtime():
+    from brdfz.levels import _mainnet_runtime
+
+    return _mainnet_runtime()
+
+
+@pytest.fixture(scope="module")
+def analytic_obs():
+    from brdfz.corpus.analytic import analytic_table
+
+    return analytic_table("ggx-red-plastic").to_observations()
+
+
+@pytest.fixture(scope="module")
+def rgl_obs():
+    from brdfz.formats import load_observations
+
+    return load_observations(DEMO_RGL)
+
+
+def scored(monkeypatch):
+    """Record every CHECK score fit_input computes, with the network it scored."""
+    seen = []
+    real = input_fit.check_psnr_of_layers
+
+    def spy(obs, layers, check=None):
+        v = real(obs, layers, check)
+        seen.append((v, layers))
+        return v
+
+    monkeypatch.setattr(input_fit, "check_psnr_of_layers", spy)
+    return seen
+
+
+def same(a, b):
+    return all(np.array_equal(W1, W2) and np.array_equal(b1, b2) for (W1, b1), (W2, b2) in zip(a, b))
+
+
+def test_a_table_input_stores_the_best_rendering_candidate(monkeypatch, runtime, analytic_obs):
+    seen = scored(monkeypatch)
+    z, _ = runtime.encode(analytic_obs, seed=0)
+    layers, info = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
+    assert info["objective"] in ("highlight", "mapped", "start")  # no samples fit without an interpolant
+    best = max(v for v, _ in seen)
+    assert info["check_psnr"] == pytest.approx(round(best, 2))
+    assert any(same(layers, L) for v, L in seen if v == best)
+    assert info["check_psnr"] == pytest.approx(input_fit.check_psnr_of_layers(analytic_obs, layers), abs=0.01)
+
+
+def test_an_rgl_file_also_tries_the_fit_to_its_samples(monkeypatch, runtime, rgl_obs):
+    calls = []
+    real = input_fit._samples_fit
+
+    def spy(*args, **kw):
+        calls.append(1)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(input_fit, "_samples_fit", spy)
+    seen = scored(monkeypatch)
+    z, _ = runtime.encode(rgl_obs, seed=0)
+    layers, info = input_fit.fit_input(rgl_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS,
+                                       mean_cos_input=runtime.uses_mean_cos(rgl_obs))
+    assert calls == [1]
+    assert len(seen) >= 3  # highlight fit, samples fit, the start
+    assert info["check_psnr"] == pytest.approx(round(max(v for v, _ in seen), 2))
+
+
+def test_other_topologies_start_from_the_resized_hypernet(runtime, analytic_obs):
+    z, _ = runtime.encode(analytic_obs, seed=0)
+    widths = (4, 32, 64, 64, 32, 3)
+    layers, info = input_fit.fit_input(analytic_obs, runtime, z, widths, "float16", 0)
+    assert widths_of(layers) == widths
+    assert info["objective"] in ("highlight", "start")  # no steps: the start, however it is named
+    # wider layers compute exactly the hyperNet's network: the same renders, up to float16
+    small, _ = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "float16", 0)
+    assert info["check_psnr"] == pytest.approx(
+        input_fit.check_psnr_of_layers(analytic_obs, small), abs=0.05)
+
+
+def test_the_same_input_gives_the_same_network(runtime, analytic_obs):
+    z, _ = runtime.encode(analytic_obs, seed=0)
+    a, ia = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
+    b, ib = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
+    assert same(a, b) and ia == ib
