@@ -5,7 +5,7 @@ that the choice can be checked against what the bench would have preferred.
 
 Candidates, all from the same start (the shipped hyperNet's mainNet for the refined latent, as
 ``brdfz encode --mode mainnet``): the highlight fit on the input's dense table, the mapped fit on
-the measured samples (RGL files) and the start itself.
+the measured samples (RGL files; for MERL tables the mapped fit on the table) and the start itself.
 
     python benchmarks/mainnet_candidates.py ../shared/data/rgl/{aurora_white,chm_light_blue}_rgb.bsdf \\
         --json benchmarks/results/mainnet-candidates.json
@@ -19,6 +19,8 @@ import json
 import os
 import sys
 import time
+
+import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -49,7 +51,10 @@ def candidates(path: str, scenes, steps: int, dtype: str) -> dict:
     start = _start_layers(rt, z, mainnet_widths(rt))
     table = input_fit.observations_table(obs)
     check = input_fit.check_renders(obs)
-    out = {"name": name, "steps": steps, "dtype": dtype}
+    out = {"name": name, "steps": steps, "dtype": dtype,
+           # the bench's reference against the measurement: an RGL file's interpolation at the bin
+           # centres can reach far above anything measured (grazing angles)
+           "reference_max": float(np.nanmax(ref.rgb)), "measured_max": float(np.max(obs.rgb))}
 
     def add(label, layers, seconds):
         out[label] = {"check_psnr": round(input_fit.check_psnr_of_layers(obs, layers, check), 3),

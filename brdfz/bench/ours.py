@@ -1,10 +1,9 @@
 """brdfz's own modes in the bench: ``brdfz-latent`` and ``brdfz-mainnet``.
 
 Both run the real encode path (``brdfz.codec``): observations -> ONNX encoder -> refined latent
-(-> hyperNet -> fine-tuned mainNet). An RGL input is encoded from its native observations, not
-from the dense table the bench uses as the reference; in mainnet mode the fine-tuning set also
-holds 32,768 points of the file's own interpolation at random angles (not at the bin centres), as
-for any .bsdf input of ``brdfz encode`` (``brdfz.runtime.mainnet.mainnet_from_latent``).
+(-> hyperNet -> fine-tuned mainNet). An RGL input is encoded from its native observations and
+their interpolation, not from the dense table the bench uses as the reference (the mainNet's
+candidate fits: ``brdfz.runtime.mainnet.input_fit``), as for any .bsdf input of ``brdfz encode``.
 Storage is bytes per BRDF in a library of the benched materials (``brdfz.archive.sizes.entry_cost``:
 the entry's record and metadata plus its share of the file header and model table, format 2.0);
 ``shared_bytes`` is the decoder graph a latent needs (counted once, Eq. 13).

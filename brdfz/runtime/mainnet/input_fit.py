@@ -12,12 +12,14 @@ environments (``runtime.guard``; never a bench environment) come closest to the 
    polyurethane-foam); the highlight fit is above it on all 6 (docs/size-knob.md);
 2. for an input whose dense table is its own interpolation (an RGL file), also the mapped fit on
    its measured samples plus points of that interpolation (``encode.mainnet_from_latent``): the
-   interpolation at the bin centres reaches 1e6-1e7 1/sr at grazing angles where the samples peak
-   at 1e5 (aurora_white_rgb), and the highlight fit chases it there (5-12 dB below the mapped fit
-   on that file); on others (chm_light_blue_rgb, f_r ~ 600 at theta_h = 0) it is the highlight fit
-   that keeps the peak. The CHECK renders chose the better of the two on the 3 files compared;
-   otherwise, when the highlight fit renders worse than its start, the plain mapped fit on the
-   table (on two RGL files the highlight objective's dim regions overshoot);
+   interpolation at the bin centres reaches 1e6-5e7 1/sr at grazing angles where the samples of
+   most files peak far lower (aurora_white_rgb: 1.6e7 against 1.5e5), and the highlight fit
+   chases it there (1.3-3.1 dB below the samples fit on that file, 11-18 dB on cardboard_rgb),
+   while on others (chm_light_blue_rgb, f_r ~ 600 at theta_h = 0) it is the highlight fit that
+   keeps the peak (7.6-10.4 dB above). The CHECK renders chose the candidate the bench prefers
+   on 5 of 6 RGL files (``benchmarks/mainnet_candidates.py``; not on chm_light_blue_rgb).
+   Otherwise, when the highlight fit renders worse than its start, the plain mapped fit on the
+   table;
 3. the start itself, rounded to the storage dtype.
 """
 
