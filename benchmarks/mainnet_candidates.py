@@ -33,7 +33,7 @@ def candidates(path: str, scenes, steps: int, dtype: str) -> dict:
     from brdfz.levels import _mainnet_runtime
     from brdfz.runtime.mainnet import decode_mainnet_table
     from brdfz.runtime.mainnet import input_fit
-    from brdfz.runtime.mainnet.convert import ConvertSettings, _start_layers, fit_table
+    from brdfz.runtime.mainnet.table_fit import ConvertSettings, _start_layers, fit_table
     from brdfz.runtime.mainnet.encode import mainnet_widths
     from brdfz.runtime.mainnet.quantized import stored_or_none
     from brdfz.runtime.refine import RefineSettings, refine_mapped

@@ -6,7 +6,11 @@
 - :mod:`.finetune`: Adam fine-tuning (torch or numpy), quantization-aware final steps;
 - :mod:`.quantized`: the int8 dtypes' continuation of the float16 fit, checkpoints chosen by renders;
 - :mod:`.threads`: keeping those tiny products on one thread;
-- :mod:`.encode`: hyperNet -> fine-tune -> stored network (``brdfz encode --mode mainnet``);
+- :mod:`.encode`: hyperNet -> fine-tune on the samples -> stored network;
+- :mod:`.table_fit`: a mainNet fitted to a dense table (the highlight objective);
+- :mod:`.input_fit`: the candidates of ``brdfz encode --mode mainnet`` and the levels, chosen by CHECK;
+- :mod:`.resize`: a start of another topology;
+- :mod:`.convert`: latent entries -> mainnet entries (``brdfz convert``);
 - :mod:`.decode`: ONNX Runtime evaluation and the dense MERL table decode.
 
 The names below are importable from ``brdfz.runtime.mainnet`` as before the split.

@@ -1,4 +1,5 @@
-"""Encoding a material as a mainNet (``brdfz encode --mode mainnet``, :func:`mainnet_from_latent`).
+"""The mapped fit of a mainNet on a material's samples (:func:`mainnet_from_latent`): one of the
+candidates ``input_fit`` weighs for ``brdfz encode --mode mainnet`` (an RGL file's samples fit).
 
 1. the model folder's ``hypernet.onnx`` maps the material's latent z to all mainNet parameters
    (flat, in storage order W1, b1, W2, b2, ... with every W row-major (in, out));

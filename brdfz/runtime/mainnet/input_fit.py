@@ -96,7 +96,7 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
     only); ``z``: the input's latent in it. info: the errors metadata of the stored network
     (mapped RMSEs, ``check_psnr``) plus ``objective``: "highlight", "mapped" (on the table),
     "samples" (mapped, on the measured samples) or "start"."""
-    from .convert import ConvertSettings, _start_layers, fit_table
+    from .table_fit import ConvertSettings, _start_layers, fit_table
     from .encode import mainnet_widths
     from .quantized import stored_or_none
 
