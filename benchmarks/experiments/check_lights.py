@@ -1,0 +1,73 @@
+"""Does the CHECK render set rank mainNet candidates by too few lights?
+
+For each RGL file: the two candidates of ``brdfz encode --mode mainnet`` (the highlight fit on
+the file's table and the mapped fit on its samples, from the same start, as
+``runtime.mainnet.input_fit`` makes them), scored by the generated CHECK and FIT environments at
+the shipped sphere size and lights (24 x 24 / 16 x 16 pixels, 32 lights) and at more lights and
+pixels. Nothing here is a bench environment.
+
+    python benchmarks/experiments/check_lights.py ../shared/data/rgl/chm_light_blue_rgb.bsdf --json OUT.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+
+VARIANTS = ((24, 32), (24, 512), (64, 512))  # (sphere pixels, median-cut lights)
+
+
+def candidates(path: str, steps: int = 1500):
+    from brdfz.codec import EncodeSettings
+    from brdfz.formats import load_observations
+    from brdfz.levels import _mainnet_runtime
+    from brdfz.runtime.mainnet import input_fit
+    from brdfz.runtime.mainnet.encode import mainnet_widths
+    from brdfz.runtime.mainnet.table_fit import ConvertSettings, _start_layers, fit_table
+    from brdfz.runtime.refine import RefineSettings, refine_mapped
+
+    obs = load_observations(path)
+    rt = _mainnet_runtime()
+    s = EncodeSettings(mode="mainnet")
+    mu, logvar = rt.encode(obs, seed=0)
+    xm, ym = rt.encoder_inputs(obs, 0)
+    z, _ = refine_mapped(rt, xm, ym, mu, logvar, RefineSettings(s.iterations, s.points, seed=0))
+    start = _start_layers(rt, z, mainnet_widths(rt))
+    cs = ConvertSettings(dtype="mixed8", steps=steps, seed=0, objective="highlight", points=input_fit.FIT_POINTS)
+    high = fit_table(input_fit.observations_table(obs), cs, start=start)[0]
+    samples = input_fit._samples_fit(obs, rt, z, start, "mixed8", steps, 0, rt.uses_mean_cos(obs))[0]
+    return obs, {"highlight": high, "samples": samples}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("inputs", nargs="+")
+    ap.add_argument("--json", required=True)
+    args = ap.parse_args(argv)
+    from brdfz.runtime.guard import CHECK, FIT, GenericRenders, RenderSet
+    from brdfz.runtime.mainnet.input_fit import check_psnr_of_layers
+
+    rows = []
+    for path in args.inputs:
+        obs, cands = candidates(path)
+        row = {"name": os.path.basename(path).split(".")[0], "scores": []}
+        for rs in (CHECK, FIT):
+            for res, lights in VARIANTS:
+                g = GenericRenders(obs, RenderSet(rs.names, res, lights))
+                row["scores"].append({"environments": list(rs.names), "resolution": res, "lights": lights,
+                                      **{k: round(check_psnr_of_layers(obs, L, g), 2) for k, L in cands.items()}})
+                print(row["name"], row["scores"][-1], flush=True)
+        rows.append(row)
+    tmp = args.json + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump({"command": "python benchmarks/experiments/check_lights.py " + " ".join(sys.argv[1:]),
+                   "rows": rows}, f, indent=1)
+    os.replace(tmp, args.json)
+
+
+if __name__ == "__main__":
+    main()
