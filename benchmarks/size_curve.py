@@ -106,8 +106,10 @@ def reused(rows):
     for f in ("2026-12-16-latent-released.json", "2026-12-16-latent-released-rgl.json"):
         with open(os.path.join(RESULTS, f)) as fh:
             lat.update({r["name"]: r for r in json.load(fh)["rows"]})
-    with open(os.path.join(RESULTS, "2026-12-18-mainnet-highlight.json")) as fh:
-        mn = {r["material"]: r for r in json.load(fh)["results"] if r["method"] == "brdfz-mainnet"}
+    mn = {}
+    for f in ("2026-12-18-mainnet-choice512-nbrdf.json", "2026-12-18-mainnet-choice512-rgl.json"):
+        with open(os.path.join(RESULTS, f)) as fh:
+            mn.update({r["material"]: r for r in json.load(fh)["results"] if r["method"] == "brdfz-mainnet"})
     for r in rows:
         base = {}
         if r["name"] in lat:

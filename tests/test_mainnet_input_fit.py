@@ -40,31 +40,46 @@ def rgl_obs():
 
 
 def scored(monkeypatch):
-    """Record every CHECK score fit_input computes, with the network it scored."""
-    seen = []
+    """Record every score fit_input computes (score, network, renders it was scored by), and the
+    renders the candidates are compared by."""
+    seen, choice = [], []
     real = input_fit.check_psnr_of_layers
+    real_choice = input_fit.choice_renders
 
     def spy(obs, layers, check=None):
         v = real(obs, layers, check)
-        seen.append((v, layers))
+        seen.append((v, layers, check))
         return v
 
+    def spy_choice(obs):
+        choice.append(real_choice(obs))
+        return choice[-1]
+
     monkeypatch.setattr(input_fit, "check_psnr_of_layers", spy)
-    return seen
+    monkeypatch.setattr(input_fit, "choice_renders", spy_choice)
+    return seen, choice
 
 
 def same(a, b):
     return all(np.array_equal(W1, W2) and np.array_equal(b1, b2) for (W1, b1), (W2, b2) in zip(a, b))
 
 
+def compared(seen, choice):
+    assert len(choice) == 1
+    return [(v, L) for v, L, r in seen if r is choice[0]]
+
+
 def test_a_table_input_stores_the_best_rendering_candidate(monkeypatch, runtime, analytic_obs):
-    seen = scored(monkeypatch)
+    seen, choice = scored(monkeypatch)
     z, _ = runtime.encode(analytic_obs, seed=0)
     layers, info = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
     assert info["objective"] in ("highlight", "mapped", "start")  # no samples fit without an interpolant
-    best = max(v for v, _ in seen)
-    assert info["check_psnr"] == pytest.approx(round(best, 2))
-    assert any(same(layers, L) for v, L in seen if v == best)
+    cands = compared(seen, choice)
+    best = max(v for v, _ in cands)
+    assert any(same(layers, L) for v, L in cands if v == best)
+    # the stored score is the shipped CHECK renders' (32 lights), not the comparison's (512)
+    assert choice[0].bins.size > input_fit.check_renders(analytic_obs).bins.size
+    monkeypatch.undo()
     assert info["check_psnr"] == pytest.approx(input_fit.check_psnr_of_layers(analytic_obs, layers), abs=0.01)
 
 
@@ -77,13 +92,15 @@ def test_an_rgl_file_also_tries_the_fit_to_its_samples(monkeypatch, runtime, rgl
         return real(*args, **kw)
 
     monkeypatch.setattr(input_fit, "_samples_fit", spy)
-    seen = scored(monkeypatch)
+    seen, choice = scored(monkeypatch)
     z, _ = runtime.encode(rgl_obs, seed=0)
     layers, info = input_fit.fit_input(rgl_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS,
                                        mean_cos_input=runtime.uses_mean_cos(rgl_obs))
     assert calls == [1]
-    assert len(seen) >= 3  # highlight fit, samples fit, the start
-    assert info["check_psnr"] == pytest.approx(round(max(v for v, _ in seen), 2))
+    cands = compared(seen, choice)
+    assert len(cands) >= 3  # highlight fit, samples fit, the start
+    best = max(v for v, _ in cands)
+    assert any(same(layers, L) for v, L in cands if v == best)
 
 
 def test_other_topologies_start_from_the_resized_hypernet(runtime, analytic_obs):

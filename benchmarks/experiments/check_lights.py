@@ -7,6 +7,12 @@ the shipped sphere size and lights (24 x 24 / 16 x 16 pixels, 32 lights) and at 
 pixels. Nothing here is a bench environment.
 
     python benchmarks/experiments/check_lights.py ../shared/data/rgl/chm_light_blue_rgb.bsdf --json OUT.json
+
+With ``--bench``: ``brdfz bench --methods brdfz-mainnet`` on the inputs in this process (one
+worker), the candidates chosen by the CHECK environments at 512 lights instead of 32 (the
+entries' stored ``check_psnr`` too), to measure what that choice would change:
+
+    python benchmarks/experiments/check_lights.py ../shared/data/rgl --bench --json OUT.json
 """
 
 from __future__ import annotations
@@ -47,7 +53,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("inputs", nargs="+")
     ap.add_argument("--json", required=True)
+    ap.add_argument("--bench", action="store_true", help="bench mainnet mode with the 512-light choice")
     args = ap.parse_args(argv)
+    if args.bench:
+        return bench_with_more_lights(args.inputs, args.json)
     from brdfz.runtime.guard import CHECK, FIT, GenericRenders, RenderSet
     from brdfz.runtime.mainnet.input_fit import check_psnr_of_layers
 
@@ -67,6 +76,21 @@ def main(argv=None):
         json.dump({"command": "python benchmarks/experiments/check_lights.py " + " ".join(sys.argv[1:]),
                    "rows": rows}, f, indent=1)
     os.replace(tmp, args.json)
+
+
+def bench_with_more_lights(inputs, out):
+    from brdfz.bench.paths import shared_path
+    from brdfz.cli.main import cli
+    from brdfz.runtime.guard import CHECK, GenericRenders, RenderSet
+    from brdfz.runtime.mainnet import input_fit
+
+    more = RenderSet(CHECK.names, CHECK.resolution, 512)
+    input_fit.check_renders = lambda obs: GenericRenders(obs, more)
+    envs = ["--envmap", "default"]
+    for probe in ("grace.exr", "uffizi.exr"):
+        envs += ["--envmap", shared_path("data", "envmaps", probe)]
+    cli.main(["bench", *inputs, "--methods", "brdfz-mainnet", *envs, "-j", "1", "--json", out, "-f", "-q"],
+             standalone_mode=False)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@ mainnet`` and the mainNet levels of ``--level / --max-bytes / --target-psnr``).
 
 Candidates, all started from the hyperNet's mainNet for the input's latent (resized to the
 topology asked for, ``resize``), and the one stored is the one whose renders under the CHECK
-environments (``runtime.guard``; never a bench environment) come closest to the input's own:
+environments (``runtime.guard``; never a bench environment, here with 512 lights:
+``choice_renders``) come closest to the input's own:
 
 1. the ``highlight`` fit (``convert.fit_table``) on the input as a dense MERL table: 80% of the
    bins drawn by the linear render error a mapped error causes there, so sharp peaks keep their
@@ -16,8 +17,10 @@ environments (``runtime.guard``; never a bench environment) come closest to the 
    most files peak far lower (aurora_white_rgb: 1.6e7 against 1.5e5), and the highlight fit
    chases it there (1.3-3.1 dB below the samples fit on that file, 11-18 dB on cardboard_rgb),
    while on others (chm_light_blue_rgb, f_r ~ 600 at theta_h = 0) it is the highlight fit that
-   keeps the peak (7.6-10.4 dB above). The CHECK renders chose the candidate the bench prefers
-   on 5 of 6 RGL files (``benchmarks/mainnet_candidates.py``; not on chm_light_blue_rgb).
+   keeps the peak (7.6-10.4 dB above). CHECK's own 32-light renders chose the candidate the
+   bench prefers on 5 of 6 RGL files (``benchmarks/mainnet_candidates.py``; not on
+   chm_light_blue_rgb), the 512-light ones on the 3 of them tried
+   (``benchmarks/experiments/check_lights.py``).
    Otherwise, when the highlight fit renders worse than its start, the plain mapped fit on the
    table;
 3. the start itself, rounded to the storage dtype.
@@ -57,10 +60,25 @@ def observations_table(obs):
     return MerlTable.from_rgb(rgb, name=obs.name)
 
 
+CHOICE_LIGHTS = 512  # median-cut lights of the CHECK environments when candidates are compared
+
+
 def check_renders(obs):
+    """The CHECK renders of the input: what the stored ``check_psnr`` is measured by."""
     from ..guard import CHECK, GenericRenders
 
     return GenericRenders(obs, CHECK)
+
+
+def choice_renders(obs):
+    """The CHECK environments and spheres with more lights: what the candidates are compared by.
+    With CHECK's own 32 lights a sharp peak is seen at a few pixels, and on chm_light_blue_rgb they
+    preferred the fit that the bench and these renders put 7.6-10.4 dB behind; with 512 the choice
+    changed on 3 of the 19 RGL files, each for the better, and on none of the 40 NBRDF tables
+    (docs/size-knob.md)."""
+    from ..guard import CHECK, GenericRenders, RenderSet
+
+    return GenericRenders(obs, RenderSet(CHECK.names, CHECK.resolution, CHOICE_LIGHTS))
 
 
 def check_psnr_of_layers(obs, layers, check=None) -> float:
@@ -105,29 +123,30 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
     if runtime is not None:
         start = resize(_start_layers(runtime, z, mainnet_widths(runtime)), widths, seed)
     table = observations_table(obs) if table is None else table
-    check = check_renders(obs)
+    choice = choice_renders(obs)
     settings = ConvertSettings(dtype=dtype, steps=int(steps), seed=seed, objective="highlight", points=FIT_POINTS)
-    candidates = []  # (CHECK dB, order, objective, layers, info)
+    candidates = []  # (choice dB, order, objective, layers, info)
 
     def add(objective, layers, info):
-        score = check_psnr_of_layers(obs, layers, check)
-        candidates.append((score, -len(candidates), objective, layers, dict(info, check_psnr=round(score, 2))))
+        score = check_psnr_of_layers(obs, layers, choice)
+        candidates.append((score, -len(candidates), objective, layers, info))
         return score
 
     high = add("highlight", *fit_table(table, settings, start=start, widths=widths))
     start_q = stored_or_none(start, dtype) if start is not None else None
-    floor = check_psnr_of_layers(obs, start_q, check)
+    floor = check_psnr_of_layers(obs, start_q, choice)
     if steps > 0 and obs.interpolant is not None and runtime is not None and start is not None:
         add("samples", *_samples_fit(obs, runtime, z, start, dtype, steps, seed, mean_cos_input))
     elif steps > 0 and high < floor:
         add("mapped", *fit_table(table, dataclasses.replace(settings, objective="mapped"), start=start,
                                  widths=widths))
     if start_q is not None:
-        candidates.append((floor, -len(candidates), "start", start_q, {"check_psnr": round(floor, 2)}))
+        candidates.append((floor, -len(candidates), "start", start_q, {}))
     score, _, objective, layers, info = max(candidates, key=lambda c: (c[0], c[1]))
     if layers is None or not np.isfinite(score):
         raise BrdfzError(f"no {dtype} mainNet of {'-'.join(map(str, widths))} renders the input")
-    return layers, dict(info, objective=objective)
+    stored_check = check_psnr_of_layers(obs, layers, check_renders(obs))
+    return layers, dict(info, check_psnr=round(stored_check, 2), objective=objective)
 
 
 def _samples_fit(obs, runtime, z, start, dtype, steps, seed, mean_cos_input):
