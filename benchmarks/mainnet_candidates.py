@@ -25,30 +25,38 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
+def mainnet_start(obs):
+    """(the shipped mainnet model, the refined latent, the hyperNet's mainNet for it), as
+    ``brdfz encode --mode mainnet`` makes them."""
+    from brdfz.codec import EncodeSettings
+    from brdfz.levels import _mainnet_runtime
+    from brdfz.runtime.mainnet.encode import mainnet_widths
+    from brdfz.runtime.mainnet.table_fit import _start_layers
+    from brdfz.runtime.refine import RefineSettings, refine_mapped
+
+    rt = _mainnet_runtime()
+    s = EncodeSettings(mode="mainnet")
+    mu, logvar = rt.encode(obs, seed=0)
+    xm, ym = rt.encoder_inputs(obs, 0)
+    z, _ = refine_mapped(rt, xm, ym, mu, logvar, RefineSettings(s.iterations, s.points, seed=0))
+    return rt, z, _start_layers(rt, z, mainnet_widths(rt))
+
+
 def candidates(path: str, scenes, steps: int, dtype: str) -> dict:
     from brdfz.bench.render import ReferenceScorer
     from brdfz.bench.runner import Material
-    from brdfz.codec import EncodeSettings
     from brdfz.formats import load_observations
-    from brdfz.levels import _mainnet_runtime
     from brdfz.runtime.mainnet import decode_mainnet_table
     from brdfz.runtime.mainnet import input_fit
-    from brdfz.runtime.mainnet.table_fit import ConvertSettings, _start_layers, fit_table
-    from brdfz.runtime.mainnet.encode import mainnet_widths
+    from brdfz.runtime.mainnet.table_fit import ConvertSettings, fit_table
     from brdfz.runtime.mainnet.quantized import stored_or_none
-    from brdfz.runtime.refine import RefineSettings, refine_mapped
 
     name = os.path.basename(path).split(".")[0]
     rgl = path.endswith(".bsdf")
     ref = Material(name, "rgl" if rgl else "merl", path).load()
     scorer = ReferenceScorer(ref, scenes)
     obs = load_observations(path)
-    rt = _mainnet_runtime()
-    s = EncodeSettings(mode="mainnet")
-    mu, logvar = rt.encode(obs, seed=0)
-    xm, ym = rt.encoder_inputs(obs, 0)
-    z, _ = refine_mapped(rt, xm, ym, mu, logvar, RefineSettings(s.iterations, s.points, seed=0))
-    start = _start_layers(rt, z, mainnet_widths(rt))
+    rt, z, start = mainnet_start(obs)
     table = input_fit.observations_table(obs)
     check = input_fit.check_renders(obs)
     out = {"name": name, "steps": steps, "dtype": dtype,

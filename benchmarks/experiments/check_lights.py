@@ -23,26 +23,19 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # benchmarks/: mainnet_candidates
 
 VARIANTS = ((24, 32), (24, 512), (64, 512))  # (sphere pixels, median-cut lights)
 
 
 def candidates(path: str, steps: int = 1500):
-    from brdfz.codec import EncodeSettings
     from brdfz.formats import load_observations
-    from brdfz.levels import _mainnet_runtime
     from brdfz.runtime.mainnet import input_fit
-    from brdfz.runtime.mainnet.encode import mainnet_widths
-    from brdfz.runtime.mainnet.table_fit import ConvertSettings, _start_layers, fit_table
-    from brdfz.runtime.refine import RefineSettings, refine_mapped
+    from brdfz.runtime.mainnet.table_fit import ConvertSettings, fit_table
+    from mainnet_candidates import mainnet_start
 
     obs = load_observations(path)
-    rt = _mainnet_runtime()
-    s = EncodeSettings(mode="mainnet")
-    mu, logvar = rt.encode(obs, seed=0)
-    xm, ym = rt.encoder_inputs(obs, 0)
-    z, _ = refine_mapped(rt, xm, ym, mu, logvar, RefineSettings(s.iterations, s.points, seed=0))
-    start = _start_layers(rt, z, mainnet_widths(rt))
+    rt, z, start = mainnet_start(obs)
     cs = ConvertSettings(dtype="mixed8", steps=steps, seed=0, objective="highlight", points=input_fit.FIT_POINTS)
     high = fit_table(input_fit.observations_table(obs), cs, start=start)[0]
     samples = input_fit._samples_fit(obs, rt, z, start, "mixed8", steps, 0, rt.uses_mean_cos(obs))[0]
