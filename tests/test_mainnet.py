@@ -192,16 +192,11 @@ class _Settings:
     finetune_steps, mainnet_dtype, seed = 40, "float16", 0
 
 
-@pytest.mark.parametrize("backend", ["numpy", "torch"])
-def test_quantized_continuation_keeps_the_best_rendering_checkpoint(monkeypatch, backend):
+def test_quantized_continuation_keeps_the_best_rendering_checkpoint(monkeypatch):
     """The continuation offers the plain rounding of the float16 fit and every checkpoint, each
     exactly as the archive stores it, and keeps the best rank sum of score and error (deterministically)."""
     from brdfz.runtime.mainnet import quantized as Q
 
-    if backend == "torch":
-        pytest.importorskip("torch")
-    else:
-        monkeypatch.setenv("BRDFZ_NO_TORCH", "1")
     monkeypatch.setattr(Q, "QAT_STEPS", 40)
     monkeypatch.setattr(Q, "CHECKPOINT_EVERY", 10)
     x, y = analytic_points("ggx-gold", 6000, seed=4)

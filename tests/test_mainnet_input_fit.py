@@ -1,11 +1,13 @@
 """The mainNet fit of ``--mode mainnet`` and the mainNet levels (``runtime.mainnet.input_fit``):
 its candidates and the choice among them by CHECK renders, on a real analytic table and a real
-RGL file, with the shipped model's hyperNet and torch (or numpy) fine-tuning.
+RGL file, with the shipped model's hyperNet and the numpy fine-tuning.
 
 Few steps keep the tests short: what the candidates gain at full length is measured by the bench
 (docs/size-knob.md)."""
 
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -120,3 +122,54 @@ def test_the_same_input_gives_the_same_network(runtime, analytic_obs):
     a, ia = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
     b, ib = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
     assert same(a, b) and ia == ib
+
+
+def test_side_by_side_fits_give_what_one_after_the_other_gives(monkeypatch, runtime, rgl_obs):
+    """An RGL file's two fits run in threads on two cores: the stored network and its metadata are
+    those of the fits run one after the other."""
+    z, _ = runtime.encode(rgl_obs, seed=0)
+    mean_cos = runtime.uses_mean_cos(rgl_obs)
+    out = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv("BRDFZ_THREADS", threads)
+        out[threads] = input_fit.fit_input(rgl_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS,
+                                           mean_cos_input=mean_cos)
+    assert same(out["1"][0], out["2"][0]) and out["1"][1] == out["2"][1]
+
+
+def test_side_by_side_keeps_order_and_raises():
+    import time
+
+    assert input_fit.side_by_side([lambda: (time.sleep(0.05), 1)[1], lambda: 2]) == [1, 2]
+
+    def bad():
+        raise ValueError("fit failed")
+
+    with pytest.raises(ValueError, match="fit failed"):
+        input_fit.side_by_side([lambda: 1, bad])
+
+
+_WITHOUT_TORCH = """
+import sys
+sys.modules["torch"] = None  # `import torch` fails, as where it is not installed
+from brdfz.cli.main import main
+main()
+"""
+_WITH_TORCH = """
+import torch  # importable and loaded
+from brdfz.cli.main import main
+main()
+"""
+
+
+def test_the_archive_does_not_depend_on_torch_being_installed(tmp_path):
+    pytest.importorskip("torch")
+    args = ["encode", "--mode", "mainnet", "--finetune-steps", str(STEPS), DEMO_RGL, "-q", "-o"]
+    out = {}
+    for label, code in (("without", _WITHOUT_TORCH), ("with", _WITH_TORCH)):
+        path = tmp_path / f"{label}.brdfz"
+        r = subprocess.run([sys.executable, "-c", code, *args, str(path)], capture_output=True, text=True,
+                           timeout=600)
+        assert r.returncode == 0, r.stderr
+        out[label] = path.read_bytes()
+    assert out["with"] == out["without"]

@@ -3,7 +3,7 @@
 - :mod:`.network`: parameter layout, flat <-> layers, starting weights, numpy evaluation;
 - :mod:`.sampling`: random angles / features over the MERL domain, a source's own interpolant;
 - :mod:`.quantization`: storage rounding (float32, float16, int8, mixed, mixed8), exact and for QAT;
-- :mod:`.finetune`: Adam fine-tuning (torch or numpy), quantization-aware final steps;
+- :mod:`.finetune`: Adam fine-tuning (numpy; torch as a check), quantization-aware final steps;
 - :mod:`.quantized`: the int8 dtypes' continuation of the float16 fit, checkpoints chosen by renders;
 - :mod:`.threads`: keeping those tiny products on one thread;
 - :mod:`.encode`: hyperNet -> fine-tune on the samples -> stored network;

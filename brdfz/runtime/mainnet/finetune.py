@@ -6,9 +6,13 @@ the weights rounded to the storage dtype (:func:`.quantization.qat_round`) and a
 to the float32 weights (straight-through estimator), so the stored network is the one that was
 fitted. It starts from any mainNet (hyperNet output, a generic random start, an earlier fit).
 
-Two backends follow the same algorithm and mini-batch sequence: torch when it can be imported
-(BRDFZ_NO_TORCH=1 forces numpy) and numpy (vectorized forward/backward, Adam as torch implements
-it). Each is deterministic for a seed; they agree to float32 rounding, not bit for bit.
+Two backends follow the same algorithm and mini-batch sequence: numpy (vectorized forward/backward,
+Adam as torch implements it), what the encoder always uses, and torch (autograd), kept to check the
+numpy gradients and updates against. Each is deterministic for a seed; they agree to float32
+rounding, not bit for bit, so the encoder never switches to torch when it happens to be installed:
+the same input gives the same archive bytes with or without it. numpy is also the faster of the two
+on these small products (one 4,096-point Adam step of the default mainNet: 2.94 ms against 3.62
+ms for torch on one AMD EPYC core, ``benchmarks/results/2026-12-18-finetune-backends.json``).
 """
 
 from __future__ import annotations
@@ -20,7 +24,7 @@ import numpy as np
 from ...errors import BrdfzError
 from .network import mainnet_eval_numpy
 from .quantization import qat_round, qat_round_torch
-from .threads import SingleThreaded, torch_available
+from .threads import SingleThreaded
 
 BATCH = 4096  # mini-batch per Adam step, drawn from the fine-tuning subset
 LR = 1e-2  # peak Adam learning rate (cosine decay to LR * MIN_LR_RATIO)
@@ -163,12 +167,12 @@ def _finetune_torch(layers, x, y, w, steps, seed, lr, batch, qat_dtype, qat_from
 
 
 def finetune_layers(layers, x, y, steps: int, seed: int = 0, weights=None, lr: float = LR,
-                    batch: int = BATCH, qat_dtype: str = "float32", backend: str = "auto",
+                    batch: int = BATCH, qat_dtype: str = "float32", backend: str = "numpy",
                     qat_fraction_: float | None = None, salt: int = 77, checkpoint=None):
     """Fine-tune a mainNet on (x, y) with Adam; returns (float32 layers, loss per step).
 
-    ``weights`` (N,) default to 1 (plain mapped-domain MSE); ``backend`` is "auto" (torch if importable,
-    else numpy; BRDFZ_NO_TORCH=1 forces numpy), "torch" or "numpy". The last ``qat_fraction_``
+    ``weights`` (N,) default to 1 (plain mapped-domain MSE); ``backend`` is "numpy" (the encoder's)
+    or "torch" (the same algorithm with autograd, a check on the numpy one). The last ``qat_fraction_``
     (default :func:`qat_fraction` of ``qat_dtype``) of the steps train through ``qat_dtype``
     rounding when it is not float32. ``salt`` seeds the mini-batch sequence with ``seed``.
     ``checkpoint`` = (k, fn): fn(step, float32 layers) after every k-th step.
@@ -179,8 +183,6 @@ def finetune_layers(layers, x, y, steps: int, seed: int = 0, weights=None, lr: f
     layers = [(np.asarray(W, np.float32), np.asarray(b, np.float32)) for W, b in layers]
     if steps <= 0:
         return [(W.copy(), b.copy()) for W, b in layers], []
-    if backend == "auto":
-        backend = "torch" if torch_available() else "numpy"
     frac = qat_fraction(qat_dtype) if qat_fraction_ is None else float(qat_fraction_)
     qat_from = steps - int(round(frac * steps)) if qat_dtype != "float32" else steps
     run = {"torch": _finetune_torch, "numpy": _finetune_numpy}.get(backend)

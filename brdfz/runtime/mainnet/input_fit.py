@@ -132,12 +132,22 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
         candidates.append((score, -len(candidates), objective, layers, info))
         return score
 
-    high = add("highlight", *fit_table(table, settings, start=start, widths=widths))
+    def scored(fit):
+        def run():
+            layers, info = fit()
+            return layers, info, check_psnr_of_layers(obs, layers, choice)
+        return run
+
+    fits = [("highlight", scored(lambda: fit_table(table, settings, start=start, widths=widths)))]
+    if steps > 0 and obs.interpolant is not None and runtime is not None and start is not None:
+        fits.append(("samples", scored(lambda: _samples_fit(obs, runtime, z, start, dtype, steps, seed,
+                                                           mean_cos_input))))
+    for (objective, _), (layers, info, score) in zip(fits, side_by_side([run for _, run in fits])):
+        candidates.append((score, -len(candidates), objective, layers, info))
+    high = candidates[0][0]
     start_q = stored_or_none(start, dtype) if start is not None else None
     floor = check_psnr_of_layers(obs, start_q, choice)
-    if steps > 0 and obs.interpolant is not None and runtime is not None and start is not None:
-        add("samples", *_samples_fit(obs, runtime, z, start, dtype, steps, seed, mean_cos_input))
-    elif steps > 0 and high < floor:
+    if len(fits) == 1 and steps > 0 and high < floor:
         add("mapped", *fit_table(table, dataclasses.replace(settings, objective="mapped"), start=start,
                                  widths=widths))
     if start_q is not None:
@@ -147,6 +157,24 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
         raise BrdfzError(f"no {dtype} mainNet of {'-'.join(map(str, widths))} renders the input")
     stored_check = check_psnr_of_layers(obs, layers, check_renders(obs))
     return layers, dict(info, check_psnr=round(stored_check, 2), objective=objective)
+
+
+def side_by_side(runs):
+    """The results of the calls ``runs``, in order; with two or more cores (``BRDFZ_THREADS``, as
+    ``brdfz encode -j`` sets it per worker) they run in threads. Each fit is deterministic on its
+    own and single-threaded inside (``threads.SingleThreaded``), so the results do not depend on
+    how they are scheduled; numpy's products release the GIL, and two fits side by side take
+    0.62x the time of one after the other on 2 cores (``benchmarks/finetune_backends.py``)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ..session import default_threads
+
+    workers = min(len(runs), default_threads())
+    if workers < 2:
+        return [run() for run in runs]
+    with ThreadPoolExecutor(workers, thread_name_prefix="brdfz-mainnet-fit") as pool:
+        futures = [pool.submit(run) for run in runs]
+        return [f.result() for f in futures]
 
 
 def _samples_fit(obs, runtime, z, start, dtype, steps, seed, mean_cos_input):

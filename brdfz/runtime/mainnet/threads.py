@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 
 
 class SingleThreaded:
@@ -11,10 +12,17 @@ class SingleThreaded:
     The products are tiny (4096 x 32 x 32): threads gain nothing there, and on a small machine
     shared with other work, spinning BLAS threads make each step up to 10x slower. Best effort:
     OpenBLAS is found among the loaded libraries (Linux), other BLAS builds are left as they are.
+
+    The thread counts are process-wide, and fits may run side by side in threads (the mainNet
+    candidates, ``input_fit``): the first context to enter sets them to 1 and the last to leave
+    restores them.
     """
 
     _blas = None
     _blas_looked = False
+    _lock = threading.Lock()
+    _depth = 0
+    _saved = (None, None, False)
 
     def __init__(self, use_torch: bool):
         self.use_torch = use_torch
@@ -45,25 +53,37 @@ class SingleThreaded:
         return cls._blas
 
     def __enter__(self):
-        self._torch_threads = self._blas_threads = None
-        if self.use_torch:
-            import torch
+        cls = type(self)
+        with cls._lock:
+            torch_threads, blas_threads, torch_set = cls._saved
+            if cls._depth == 0:
+                blas = self._openblas()
+                if blas is not None:
+                    blas_threads = blas[0]()
+                    blas[1](1)
+            if self.use_torch and not torch_set:  # torch only once a torch fit asks for it
+                import torch
 
-            self._torch_threads = torch.get_num_threads()
-            torch.set_num_threads(1)
-        blas = self._openblas()
-        if blas is not None:
-            self._blas_threads = blas[0]()
-            blas[1](1)
+                torch_threads, torch_set = torch.get_num_threads(), True
+                torch.set_num_threads(1)
+            cls._saved = (torch_threads, blas_threads, torch_set)
+            cls._depth += 1
         return self
 
     def __exit__(self, *exc):
-        if self._torch_threads is not None:
-            import torch
+        cls = type(self)
+        with cls._lock:
+            cls._depth -= 1
+            if cls._depth:
+                return
+            torch_threads, blas_threads, torch_set = cls._saved
+            cls._saved = (None, None, False)
+            if torch_set:
+                import torch
 
-            torch.set_num_threads(self._torch_threads)
-        if self._blas_threads is not None:
-            self._openblas()[1](self._blas_threads)
+                torch.set_num_threads(torch_threads)
+            if blas_threads is not None:
+                self._openblas()[1](blas_threads)
 
 
 def torch_available() -> bool:
