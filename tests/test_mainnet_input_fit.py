@@ -124,17 +124,32 @@ def test_the_same_input_gives_the_same_network(runtime, analytic_obs):
     assert same(a, b) and ia == ib
 
 
-def test_side_by_side_fits_give_what_one_after_the_other_gives(monkeypatch, runtime, rgl_obs):
-    """An RGL file's two fits run in threads on two cores: the stored network and its metadata are
-    those of the fits run one after the other."""
-    z, _ = runtime.encode(rgl_obs, seed=0)
-    mean_cos = runtime.uses_mean_cos(rgl_obs)
+@pytest.mark.parametrize("source", ["rgl", "table"])
+def test_side_by_side_fits_give_what_one_after_the_other_gives(monkeypatch, runtime, rgl_obs, analytic_obs, source):
+    """On two cores the fits run in threads (an RGL file's two candidates; a table's mapped fit
+    beside its highlight fit, kept only when that renders worse than its start): the stored
+    network and its metadata are those of one core."""
+    obs = rgl_obs if source == "rgl" else analytic_obs
+    z, _ = runtime.encode(obs, seed=0)
+    mean_cos = runtime.uses_mean_cos(obs)
+    fitted = []
+    from brdfz.runtime.mainnet import table_fit
+
+    real = table_fit.fit_table
+
+    def spy(table, settings, **kw):
+        fitted.append(settings.objective)
+        return real(table, settings, **kw)
+
+    monkeypatch.setattr(table_fit, "fit_table", spy)
     out = {}
     for threads in ("1", "2"):
         monkeypatch.setenv("BRDFZ_THREADS", threads)
-        out[threads] = input_fit.fit_input(rgl_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS,
+        out[threads] = input_fit.fit_input(obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS,
                                            mean_cos_input=mean_cos)
     assert same(out["1"][0], out["2"][0]) and out["1"][1] == out["2"][1]
+    if source == "table":  # with two cores the mapped fit always runs, with one only when needed
+        assert fitted.count("mapped") in (1, 2) and fitted.count("highlight") == 2
 
 
 def test_side_by_side_keeps_order_and_raises():

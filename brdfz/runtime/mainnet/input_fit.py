@@ -138,18 +138,27 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
             return layers, info, check_psnr_of_layers(obs, layers, choice)
         return run
 
+    def mapped_fit():
+        return fit_table(table, dataclasses.replace(settings, objective="mapped"), start=start, widths=widths)
+
     fits = [("highlight", scored(lambda: fit_table(table, settings, start=start, widths=widths)))]
     if steps > 0 and obs.interpolant is not None and runtime is not None and start is not None:
         fits.append(("samples", scored(lambda: _samples_fit(obs, runtime, z, start, dtype, steps, seed,
                                                            mean_cos_input))))
-    for (objective, _), (layers, info, score) in zip(fits, side_by_side([run for _, run in fits])):
-        candidates.append((score, -len(candidates), objective, layers, info))
-    high = candidates[0][0]
+    elif steps > 0 and parallel_fits() >= 2:
+        # The table's mapped fit is a candidate only when the highlight fit renders worse than its
+        # start, known after both are fitted: with a second core it is fitted meanwhile (the
+        # same entry as fitting it afterwards, in the time of one fit).
+        fits.append(("mapped", scored(mapped_fit)))
+    results = side_by_side([run for _, run in fits])
+    high = results[0][2]
     start_q = stored_or_none(start, dtype) if start is not None else None
     floor = check_psnr_of_layers(obs, start_q, choice)
-    if len(fits) == 1 and steps > 0 and high < floor:
-        add("mapped", *fit_table(table, dataclasses.replace(settings, objective="mapped"), start=start,
-                                 widths=widths))
+    for (objective, _), (layers, info, score) in zip(fits, results):
+        if objective != "mapped" or high < floor:
+            candidates.append((score, -len(candidates), objective, layers, info))
+    if [o for o, _ in fits] == ["highlight"] and steps > 0 and high < floor:
+        add("mapped", *mapped_fit())
     if start_q is not None:
         candidates.append((floor, -len(candidates), "start", start_q, {}))
     score, _, objective, layers, info = max(candidates, key=lambda c: (c[0], c[1]))
@@ -157,6 +166,14 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
         raise BrdfzError(f"no {dtype} mainNet of {'-'.join(map(str, widths))} renders the input")
     stored_check = check_psnr_of_layers(obs, layers, check_renders(obs))
     return layers, dict(info, check_psnr=round(stored_check, 2), objective=objective)
+
+
+def parallel_fits() -> int:
+    """How many fits run side by side: the cores this process may use (``BRDFZ_THREADS``, as
+    ``brdfz encode -j`` sets it per worker)."""
+    from ..session import default_threads
+
+    return default_threads()
 
 
 def side_by_side(runs):
@@ -167,9 +184,7 @@ def side_by_side(runs):
     0.62x the time of one after the other on 2 cores (``benchmarks/finetune_backends.py``)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from ..session import default_threads
-
-    workers = min(len(runs), default_threads())
+    workers = min(len(runs), parallel_fits())
     if workers < 2:
         return [run() for run in runs]
     with ThreadPoolExecutor(workers, thread_name_prefix="brdfz-mainnet-fit") as pool:
