@@ -107,7 +107,7 @@ def reused(rows):
         with open(os.path.join(RESULTS, f)) as fh:
             lat.update({r["name"]: r for r in json.load(fh)["rows"]})
     mn = {}
-    for f in ("2026-12-18-mainnet-choice512-nbrdf.json", "2026-12-18-mainnet-choice512-rgl.json"):
+    for f in ("2026-12-18d-mainnet-numpy.json",):
         with open(os.path.join(RESULTS, f)) as fh:
             mn.update({r["material"]: r for r in json.load(fh)["results"] if r["method"] == "brdfz-mainnet"})
     for r in rows:

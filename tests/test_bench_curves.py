@@ -200,7 +200,7 @@ def test_a_level_costs_the_bytes_of_the_file_brdfz_encode_writes(work, capsys, m
 
 
 def test_size_curve_script_draws_with_the_same_writer(tmp_path):
-    src = os.path.join(REPO, "benchmarks", "results", "2026-12-18c-size-curve.json")
+    src = os.path.join(REPO, "benchmarks", "results", "2026-12-18e-size-curve.json")
     doc = tmp_path / "size-curve.json"
     shutil.copy(src, doc)
     r = subprocess.run([sys.executable, os.path.join(REPO, "benchmarks", "size_curve.py"), "--json", str(doc),
