@@ -72,6 +72,10 @@ def compared(seen, choice):
 
 
 def test_a_table_input_stores_the_best_rendering_candidate(monkeypatch, runtime, analytic_obs):
+    # On one core every network scored is a candidate (on two the table's mapped fit is scored
+    # beside the highlight fit and kept only when that renders worse than its start; the
+    # side-by-side test below checks that both give the same entry).
+    monkeypatch.setenv("BRDFZ_THREADS", "1")
     seen, choice = scored(monkeypatch)
     z, _ = runtime.encode(analytic_obs, seed=0)
     layers, info = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
