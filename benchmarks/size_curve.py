@@ -58,14 +58,22 @@ def material_row(job):
     obs = load_observations(path)
     rt = NPRuntime()
     row = {"name": name, "set": set_name, "levels": {}, "pca": {}}
+    tiny = None  # (entry, wall s, cpu s): the small level starts from the tiny entry, and counts its time
     for lvn in levels:
         lv = get_level(lvn)
         t, c = time.perf_counter(), time.process_time()
-        entry, check, _ = encode_level(obs, lv, rt, EncodeSettings(level=lvn), path, name)
+        base = (0.0, 0.0)
+        if lv.kind == "residual" and tiny is not None:
+            entry, check, _ = encode_level(obs, lv, rt, EncodeSettings(level=lvn), path, name, tiny[0])
+            base = tiny[1:]
+        else:
+            entry, check, _ = encode_level(obs, lv, rt, EncodeSettings(level=lvn), path, name)
+        if lv.kind == "latent":
+            tiny = (entry, time.perf_counter() - t, time.process_time() - c)
         row["levels"][lvn] = {"bytes": entry_bytes(entry), "shared_bytes": level_shared_bytes(lvn),
                               "psnr": scorer.psnrs(decode_entry(entry, runtime=rt)),
-                              "check_psnr": round(check, 2), "wall_s": round(time.perf_counter() - t, 1),
-                              "cpu_s": round(time.process_time() - c, 1)}
+                              "check_psnr": round(check, 2), "wall_s": round(time.perf_counter() - t + base[0], 1),
+                              "cpu_s": round(time.process_time() - c + base[1], 1)}
         print(f"{name} {lvn}: {row['levels'][lvn]}", file=sys.stderr, flush=True)
     if pca_path:
         from brdfz.bench.pca import PcaBasis
@@ -83,7 +91,7 @@ def level_shared_bytes(level_name):
     from brdfz.levels import get_level
     from brdfz.runtime.model import NPRuntime
 
-    return len(NPRuntime().decoder_bytes) if get_level(level_name).kind == "latent" else 0
+    return len(NPRuntime().decoder_bytes) if get_level(level_name).kind in ("latent", "residual") else 0
 
 
 def fit_pca(nbrdf_dir, exclude, kmax, path):

@@ -5,6 +5,9 @@ is one representation:
 
   - ``tiny``: the latent entry (``brdfz encode``'s default: 7-D latent, refined, with the latent+
     correction when it renders better), ~80 bytes plus the shared decoder;
+  - ``small``: that latent entry plus a 4-8-8-3 float16 residual network on its decoder's output
+    (``brdfz.runtime.mainnet.residual_fit``), ~360 bytes plus the shared decoder; the residual is
+    kept only when the CHECK renders come out better with it (else the entry is the latent alone);
   - the others: standalone mainNets of a fixed topology and storage dtype, made as
     ``brdfz encode --mode mainnet`` makes its network (``brdfz.runtime.mainnet.input_fit``): from
     the hyperNet's mainNet for the input's latent, resized to the level's topology, the
@@ -22,6 +25,8 @@ the encoder's own estimate of how well it renders; ``--target-psnr`` chooses by 
 
 from __future__ import annotations
 
+import json
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,12 +36,13 @@ from .runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS as STEPS
 from .runtime.mainnet.input_fit import check_psnr_of_layers, observations_table  # noqa: F401 (the levels' API)
 from .runtime.mainnet.network import DEFAULT_WIDTHS
 from .runtime.mainnet.resize import resize_layers  # noqa: F401 (the levels' API)
+from .runtime.mainnet.residual_fit import RESIDUAL_DTYPE, RESIDUAL_STEPS, RESIDUAL_WIDTHS
 
 
 @dataclass(frozen=True)
 class Level:
     name: str
-    kind: str  # "latent" | "mainnet"
+    kind: str  # "latent" | "residual" (latent + residual network) | "mainnet"
     widths: tuple = ()
     dtype: str = ""
     steps: int = 0  # fine-tuning steps of the float16 fit (mainnet levels)
@@ -46,12 +52,13 @@ class Level:
     def params(self) -> int:
         from .runtime.mainnet.network import param_count
 
-        return param_count(self.widths) if self.kind == "mainnet" else 0
+        return param_count(self.widths) if self.kind in ("mainnet", "residual") else 0
 
 
 LEVELS = (
     Level("tiny", "latent", summary="7-D latent (+ latent+ correction), shared decoder"),
-    Level("small", "mainnet", (4, 16, 16, 12, 8, 3), "mixed8", STEPS, "4-16-16-12-8-3 mainNet, mixed8"),
+    Level("small", "residual", RESIDUAL_WIDTHS, RESIDUAL_DTYPE, RESIDUAL_STEPS,
+          "the tiny entry + a 4-8-8-3 float16 residual network, shared decoder"),
     Level("default", "mainnet", DEFAULT_WIDTHS, "mixed8", STEPS, "4-16-32-32-16-3 mainNet, mixed8 (--mode mainnet)"),
     Level("large", "mainnet", (4, 32, 64, 64, 32, 3), "mixed8", STEPS, "4-32-64-64-32-3 mainNet, mixed8"),
     Level("max", "mainnet", (4, 32, 64, 64, 32, 3), "float16", STEPS, "4-32-64-64-32-3 mainNet, float16"),
@@ -72,7 +79,13 @@ def level_of_entry(entry) -> str | None:
     from .archive import LatentEntry, MainnetEntry
 
     if isinstance(entry, LatentEntry):
-        return "tiny"
+        res = entry.residual
+        if res is None:
+            return "tiny"
+        for lv in LEVELS:
+            if lv.kind == "residual" and tuple(res.widths) == lv.widths and res.dtype == lv.dtype:
+                return lv.name
+        return None
     if isinstance(entry, MainnetEntry):
         for lv in LEVELS:
             if lv.kind == "mainnet" and tuple(entry.widths) == lv.widths and entry.dtype == lv.dtype:
@@ -100,9 +113,19 @@ def predicted_bytes(level: Level, name: str = "brdf") -> int:
 
     if level.kind == "latent":
         return 112 + len(name.encode())  # 7 float16 + correction block + compact check scores
+    rng = np.random.default_rng(0)
+    if level.kind == "residual":  # the latent's largest form (a gain/offset correction, two scores)
+        from .archive import LatentEntry
+
+        net = MainnetEntry(name, [(rng.standard_normal(W.shape).astype(np.float32),
+                                   rng.standard_normal(b.shape).astype(np.float32))
+                                  for W, b in init_layers(level.widths, 0)], level.dtype)
+        e = LatentEntry(name, rng.standard_normal(7), bytes(16), "", {"errors": {"check_psnr": 50.0,
+                        "encoder_check_psnr": 45.0}}, dtype="float16", correction=(1, np.full(6, 0.1)),
+                        residual=net)
+        return len(Archive([stored_form(e)]).to_bytes())
     # Random normal weights and biases: they compress about as little as fitted ones (the archive
     # compresses payloads); the encoder checks the real entry's bytes against a budget anyway.
-    rng = np.random.default_rng(0)
     layers = [(rng.standard_normal(W.shape).astype(np.float32), rng.standard_normal(b.shape).astype(np.float32))
               for W, b in init_layers(level.widths, 0)]
     e = MainnetEntry(name, layers, level.dtype, {"errors": {"mainnet_mapped_rmse": 0.01, "check_psnr": 50.0}})
@@ -126,20 +149,30 @@ def _mainnet_runtime():
     return _MAINNET_RUNTIME["rt"]
 
 
-def encode_level(obs, level: Level, runtime, settings, source_file: str = "", name: str | None = None):
-    """(entry, CHECK PSNR, seconds) of one level. ``runtime``: the latent model (level tiny)."""
+def encode_level(obs, level: Level, runtime, settings, source_file: str = "", name: str | None = None,
+                 latent=None):
+    """(entry, CHECK PSNR, seconds) of one level. ``runtime``: the latent model (levels tiny and
+    small); ``latent``: the tiny level's entry when it is already made (the small level starts
+    from it)."""
     import dataclasses
-    import time
 
     from .codec import LEVEL_FIELDS, encode_observations
 
     t = time.perf_counter()
+    if level.kind == "latent" and latent is not None:
+        return latent, float(latent.metadata["errors"]["check_psnr"]), 0.0
     if level.kind == "latent":
         plain = dataclasses.replace(settings, mode="latent", **{k: None for k in LEVEL_FIELDS})
         res = encode_observations(obs, runtime, plain, source_file, name)
         entry = res.entry
         entry.metadata.setdefault("encoder", {})["level"] = level.name
         return entry, float(entry.metadata["errors"]["check_psnr"]), time.perf_counter() - t
+    if level.kind == "residual":
+        if latent is None:
+            latent, _, _ = encode_level(obs, LEVELS[0], runtime, settings, source_file, name)
+        steps = level.steps if settings.level_steps is None else int(settings.level_steps)
+        entry, score = with_residual(obs, latent, runtime, level, steps, settings.seed)
+        return entry, score, time.perf_counter() - t
     from .codec import encode_prepared
 
     steps = level.steps if settings.level_steps is None else int(settings.level_steps)
@@ -150,6 +183,44 @@ def encode_level(obs, level: Level, runtime, settings, source_file: str = "", na
     entry = encode_prepared(obs, _mainnet_runtime(), plain, source_file, name, widths=level.widths).entry
     entry.metadata["encoder"]["level"] = level.name
     return entry, float(entry.metadata["errors"]["check_psnr"]), time.perf_counter() - t
+
+
+def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0):
+    """(entry, CHECK PSNR) of the latent entry ``latent`` with a residual network of ``level``'s
+    topology and dtype fitted to ``obs``, or of ``latent`` itself when its CHECK renders (with
+    more lights, ``choice_renders``) come out no worse without the residual."""
+    from .archive import LatentEntry, MainnetEntry
+    from .codec import entry_decoding
+    from .runtime.mainnet.input_fit import check_renders, choice_renders
+    from .runtime.mainnet.residual_fit import decoder_output, fit_residual, latent_fr
+
+    correction, mean_cos = entry_decoding(latent)
+    layers = fit_residual(observations_table(obs), runtime, latent.z, correction, mean_cos, level.widths,
+                          steps, seed, level.dtype)
+    if layers is None or not (np.any(layers[-1][0]) or np.any(layers[-1][1])):
+        return latent, float(latent.metadata["errors"]["check_psnr"])  # r = 0: the latent itself
+    choice = choice_renders(obs)
+    decoded = {}
+
+    def score(renders, residual):
+        key = id(renders)
+        if key not in decoded:  # the decoder once per set of renders, with and without the residual
+            decoded[key] = decoder_output(runtime, latent.z, *renders.angles)
+        with np.errstate(all="ignore"):
+            v = renders.score(latent_fr(runtime, latent.z, correction, mean_cos, *renders.angles, residual,
+                                        decoded[key]))
+        return float(v) if np.isfinite(v) else float("-inf")
+
+    if not score(choice, layers) > score(choice, None):
+        return latent, float(latent.metadata["errors"]["check_psnr"])
+    check = score(check_renders(obs), layers)
+    meta = json.loads(json.dumps(latent.metadata))
+    meta.setdefault("encoder", {})["level"] = level.name
+    meta.setdefault("errors", {})["check_psnr"] = float(f"{check:.4g}")
+    residual = MainnetEntry(latent.name, layers, level.dtype)
+    entry = LatentEntry(latent.name, latent.z, latent.model_hash, latent.model_name, meta, dtype=latent.dtype,
+                        correction=latent.correction, residual=residual)
+    return entry, check
 
 
 def encode_at_level(obs, runtime, settings, source_file: str = "", name: str | None = None):
@@ -191,8 +262,21 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
         order = pool  # the smallest first
     seconds, scores, done = {}, {}, []
     chosen = None
+    t0 = time.perf_counter()
+    made = {}  # the tiny level's (entry, score, seconds): the small level starts from its entry
+
+    def encode(lv):
+        if lv.kind in ("latent", "residual") and "tiny" not in made:
+            made["tiny"] = encode_level(obs, LEVELS[0], runtime, settings, source_file, name)
+        if lv.kind == "latent":
+            return made["tiny"]
+        if lv.kind == "residual":
+            entry, score, dt = encode_level(obs, lv, runtime, settings, source_file, name, made["tiny"][0])
+            return entry, score, dt + made["tiny"][2]
+        return encode_level(obs, lv, runtime, settings, source_file, name)
+
     for lv in order:
-        entry, score, dt = encode_level(obs, lv, runtime, settings, source_file, name)
+        entry, score, dt = encode(lv)
         seconds[lv.name] = dt
         scores[lv.name] = round(score, 2)
         if settings.max_bytes is not None and entry_bytes(entry) > settings.max_bytes:
@@ -207,7 +291,7 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
         # The largest level that fits is not always the best: on some RGL files the wide mainNets
         # render worse than the latent (docs/size-knob.md). The latent entry costs a few seconds;
         # the one with the better CHECK score is stored.
-        entry, score, dt = encode_level(obs, tiny, runtime, settings, source_file, name)
+        entry, score, dt = encode(tiny)
         seconds[tiny.name], scores[tiny.name] = dt, round(score, 2)
         if score > chosen[2]:
             chosen = (tiny, entry, score)
@@ -216,7 +300,8 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
             raise BrdfzError(f"no level's entry fits {settings.max_bytes} bytes", source_file or None)
         chosen = max(done, key=lambda d: d[2])  # target missed: the best CHECK score
     lv, entry, score = chosen
-    seconds["total"] = sum(seconds.values())
-    res = EncodeResult(entry, seconds, int(len(obs)), choice=lv.name)
-    res.level, res.level_scores = lv.name, scores
+    seconds["total"] = time.perf_counter() - t0
+    stored = level_of_entry(entry) or lv.name  # the small level without its residual is the tiny entry
+    res = EncodeResult(entry, seconds, int(len(obs)), choice=stored)
+    res.level, res.level_scores = stored, scores
     return res

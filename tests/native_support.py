@@ -9,7 +9,9 @@ from __future__ import annotations
 import ctypes
 import os
 import shutil
+import struct
 import subprocess
+import zlib
 
 import numpy as np
 import pytest
@@ -111,6 +113,10 @@ class Lib:
         lib.brdfz_mainnet_eval_angles.argtypes = [vp, _F64P, sz, _F32P, ep]
         lib.brdfz_mainnet_eval_bins.argtypes = [vp, _U32P, sz, _F32P, ep]
         lib.brdfz_mainnet_merl_table.argtypes = [vp, _F32P, ep]
+        lib.brdfz_get_residual.argtypes = [vp, sz, ctypes.POINTER(vp), ep]
+        lib.brdfz_residual_eval.argtypes = [vp, _F32P, _F32P, sz, _F32P, ep]
+        lib.brdfz_residual_eval_angles.argtypes = [vp, _F64P, sz, _F32P, ep]
+        lib.brdfz_mainnet_is_residual.argtypes = [vp]
         lib.brdfz_entry_count.restype = sz
         lib.brdfz_entry_count.argtypes = [vp]
         self.c = lib
@@ -149,16 +155,37 @@ class Archive:
         self.lib._check(self.lib.c.brdfz_get_mainnet(self.handle, index, ctypes.byref(net), ctypes.byref(err)), err)
         return net
 
-    def eval(self, index: int, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    def residual(self, index: int):
+        """The residual network of latent entry ``index`` (a brdfz_mainnet pointer)."""
+        net, err = ctypes.c_void_p(), Error()
+        self.lib._check(self.lib.c.brdfz_get_residual(self.handle, index, ctypes.byref(net), ctypes.byref(err)), err)
+        return net
+
+    def eval(self, index: int, wi: np.ndarray, wo: np.ndarray, net=None) -> np.ndarray:
         wi, wo = (np.ascontiguousarray(a, np.float32).reshape(-1, 3) for a in (wi, wo))
         out, err = np.empty((wi.shape[0], 3), np.float32), Error()
-        self.lib._check(self.lib.c.brdfz_mainnet_eval(self._net(index), wi, wo, wi.shape[0], out, ctypes.byref(err)), err)
+        net = self._net(index) if net is None else net
+        self.lib._check(self.lib.c.brdfz_mainnet_eval(net, wi, wo, wi.shape[0], out, ctypes.byref(err)), err)
         return out
 
-    def eval_angles(self, index: int, angles: np.ndarray) -> np.ndarray:
+    def eval_angles(self, index: int, angles: np.ndarray, net=None) -> np.ndarray:
         a = np.ascontiguousarray(angles, np.float64).reshape(-1, 3)
         out, err = np.empty((a.shape[0], 3), np.float32), Error()
-        self.lib._check(self.lib.c.brdfz_mainnet_eval_angles(self._net(index), a, a.shape[0], out, ctypes.byref(err)), err)
+        net = self._net(index) if net is None else net
+        self.lib._check(self.lib.c.brdfz_mainnet_eval_angles(net, a, a.shape[0], out, ctypes.byref(err)), err)
+        return out
+
+    def residual_eval(self, net, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+        """r at direction pairs; ``net`` from :meth:`residual` (or any brdfz_mainnet pointer)."""
+        wi, wo = (np.ascontiguousarray(a, np.float32).reshape(-1, 3) for a in (wi, wo))
+        out, err = np.empty((wi.shape[0], 3), np.float32), Error()
+        self.lib._check(self.lib.c.brdfz_residual_eval(net, wi, wo, wi.shape[0], out, ctypes.byref(err)), err)
+        return out
+
+    def residual_eval_angles(self, net, angles: np.ndarray) -> np.ndarray:
+        a = np.ascontiguousarray(angles, np.float64).reshape(-1, 3)
+        out, err = np.empty((a.shape[0], 3), np.float32), Error()
+        self.lib._check(self.lib.c.brdfz_residual_eval_angles(net, a, a.shape[0], out, ctypes.byref(err)), err)
         return out
 
     def eval_bins(self, index: int, bins: np.ndarray) -> np.ndarray:
@@ -171,3 +198,76 @@ class Archive:
         out, err = np.empty((90 * 90 * 180, 3), np.float32), Error()
         self.lib._check(self.lib.c.brdfz_mainnet_merl_table(self._net(index), out, ctypes.byref(err)), err)
         return out
+
+
+# ------------------------------------------------------------------------------------ 2.0 files
+
+
+def python_verdict(data: bytes) -> tuple[str, str]:
+    """(category, message) of brdfz's Python reader on ``data``; ("ok", "") if it reads."""
+    from brdfz.archive import Archive, ArchiveError
+
+    names = {
+        "BadMagicError": "bad_magic", "TruncatedError": "truncated", "UnsupportedVersionError": "unsupported_version",
+        "ChecksumError": "checksum", "ReservedBitError": "reserved_bit", "LimitError": "limit",
+        "UnknownKindError": "unknown_kind", "InvalidFieldError": "invalid_field", "TrailingDataError": "trailing_data",
+        "CompressionError": "compression", "MetadataError": "metadata", "ModelHashError": "model_hash",
+    }
+    try:
+        Archive.from_bytes(data)
+    except ArchiveError as e:
+        return names[type(e).__name__], str(e)
+    return "ok", ""
+
+
+def _varint(data: bytes, pos: int) -> tuple[int, int]:
+    value = 0
+    for i in range(4):
+        value |= (data[pos + i] & 0x7F) << (7 * i)
+        if not data[pos + i] & 0x80:
+            return value, pos + i + 1
+    raise ValueError("bad varint")
+
+
+def _encode_varint(value: int) -> bytes:
+    out = bytearray()
+    while True:
+        out.append((value & 0x7F) | (0x80 if value > 0x7F else 0))
+        value >>= 7
+        if not value:
+            return bytes(out)
+
+
+def v2_records(data: bytes) -> tuple[bytes, list[dict]]:
+    """A valid 2.0 file as (its header, check included; its entry records as dicts of kind, flags,
+    name, meta, body)."""
+    count, p = _varint(data, 11)
+    models, p = _varint(data, p)
+    mlen, p = _varint(data, p)
+    for _ in range(models):
+        p += 17 + data[p + 16]
+    pos = p + mlen + 4
+    header, records = data[:pos], []
+    for _ in range(count):
+        kind, flags = data[pos], data[pos + 1]
+        nlen, q = _varint(data, pos + 2)
+        clen, q = _varint(data, q)
+        blen, q = _varint(data, q)
+        records.append({"kind": kind, "flags": flags, "name": data[q:q + nlen], "meta": data[q + nlen:q + nlen + clen],
+                        "body": data[q + nlen + clen:q + nlen + clen + blen]})
+        pos = q + nlen + clen + blen + 4
+    assert pos == len(data)
+    return header, records
+
+
+def v2_file(header: bytes, records: list[dict]) -> bytes:
+    """The bytes of a 2.0 file from :func:`v2_records`'s parts, every check value recomputed (the
+    header's fields, the entry count included, are as given)."""
+    crc = zlib.crc32(header[:-4])
+    out = bytearray(header[:-4] + struct.pack("<I", crc))
+    for r in records:
+        rec = (bytes([r["kind"], r["flags"]]) + _encode_varint(len(r["name"])) + _encode_varint(len(r["meta"]))
+               + _encode_varint(len(r["body"])) + r["name"] + r["meta"] + r["body"])
+        crc = zlib.crc32(rec, crc)
+        out += rec + struct.pack("<I", crc)
+    return bytes(out)

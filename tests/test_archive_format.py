@@ -27,7 +27,7 @@ from brdfz.archive import layout as L
 from brdfz.archive.entries import UnknownEntry
 from brdfz.archive.codec import encode_archive, encode_archive_v1
 from brdfz.archive.mainnet import (
-    DEFAULT_WIDTHS, dequantize_int8, int8_scale, param_count, quantize_int8, random_layers,
+    DEFAULT_WIDTHS, dequantize_int8, int8_scale, param_count, quantize_int8, random_layers, residual_eval,
 )
 from brdfz.archive.metadata import SchemaViolation, decode_metadata, encode_metadata, validate_metadata
 from brdfz.errors import BrdfzError, FormatError, OutputExistsError
@@ -89,6 +89,20 @@ def test_golden_vector(row):
                 else:
                     assert e.correction[0] == d["correction"]["kind"]
                     assert e.correction[1].tolist() == d["correction"]["values"]
+                if d.get("residual") is None:
+                    assert e.residual is None
+                else:
+                    r, rd = e.residual, d["residual"]
+                    assert r.dtype == rd["dtype"] and list(r.widths) == rd["widths"] and r.n_params == rd["params"]
+                    assert hashlib.sha256(r.quantized_bytes).hexdigest() == rd["payload_sha256"]
+                    for (W, b), ld in zip(r.layers, rd["layers"]):
+                        assert np.array_equal(W, np.array(ld["W"], dtype=np.float32))
+                        assert np.array_equal(b, np.array(ld["b"], dtype=np.float32))
+                    ang = np.array(rd["eval"]["angles"])
+                    x = mainnet_features(ang[:, 0], ang[:, 1], ang[:, 2])
+                    got = residual_eval(r, x)
+                    assert _within("y", got, rd["eval"]["r"])  # a residual's output, tolerance of y
+                    assert (np.array(rd["eval"]["r"]) < 0).any()  # no last ReLU: negative values survive
         elif d["kind"] == "mainnet":
             assert e.dtype == d["dtype"] and list(e.widths) == d["widths"] and e.n_params == d["params"]
             assert hashlib.sha256(e.quantized_bytes).hexdigest() == d["payload_sha256"]

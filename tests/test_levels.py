@@ -2,7 +2,8 @@
 ``brdfz info``'s level line, through the real CLI, the shipped models and ONNX Runtime.
 
 The mainNet levels are fitted with ``--finetune-steps 0`` here (the start, rounded to the level's
-dtype): the choice and the storage are what is tested; what the fitting gains is measured by
+dtype; the small level's residual stays zero, so its entry is the latent alone) except where the
+residual itself is tested: the choice and the storage are what is tested; what the fitting gains is measured by
 ``benchmarks/size_curve.py`` (docs/size-knob.md)."""
 
 import json
@@ -62,21 +63,52 @@ def test_resize_widens_exactly_and_prunes_to_shape():
     assert resize_layers(net, (4, 16, 16, 3), x) is None  # another depth
 
 
-def test_level_small_is_a_mainnet_of_its_topology_and_info_shows_it(work, tmp_path):
-    out = tmp_path / "small.brdfz"
-    rows = encode_rows(work / "ggx-red-plastic.binary", "--level", "small", "--finetune-steps", "0", "-o", out)
+def test_level_small_is_the_latent_with_a_residual_network_and_info_shows_it(work, tmp_path):
+    from brdfz.codec import decode_entry
+    from brdfz.formats.merl import read_merl
+
+    src = work / "ggx-red-plastic.binary"
+    out, plain = tmp_path / "small.brdfz", tmp_path / "tiny.brdfz"
+    rows = encode_rows(src, "--level", "small", "-o", out)
     assert rows[0]["level"] == "small"
     e = read_archive(str(out)).entries[0]
-    assert isinstance(e, MainnetEntry) and tuple(e.widths) == get_level("small").widths and e.dtype == "mixed8"
+    assert isinstance(e, LatentEntry) and e.residual is not None
+    assert tuple(e.residual.widths) == get_level("small").widths and e.residual.dtype == "float16"
     assert level_of_entry(e) == "small"
     check = e.metadata["errors"]["check_psnr"]
     assert abs(check - rows[0]["level_check_psnr"]["small"]) < 0.05  # float16 storage of the estimate
-    assert out.stat().st_size == entry_bytes(e) <= 1024
+    tiny_row = encode_rows(src, "--level", "tiny", "-o", plain)[0]
+    t = read_archive(str(plain)).entries[0]
+    # the same latent and correction, and the residual kept only because CHECK renders improve
+    assert np.array_equal(t.z, e.z) and t.correction is not None and e.correction is not None
+    assert np.array_equal(t.correction[1], e.correction[1])
+    assert check > tiny_row["level_check_psnr"]["tiny"]
+    assert plain.stat().st_size < out.stat().st_size == entry_bytes(e) <= 1024
     assert abs(entry_bytes(e) - predicted_bytes(get_level("small"), e.name)) < 0.05 * entry_bytes(e)
+    # decoding applies the residual: the table comes out closer to the input's than the latent's
+    ref = read_merl(str(src)).stored
+    ok = np.isfinite(ref) & (ref >= 0)
+
+    def err(entry):
+        got = decode_entry(entry).stored
+        return float(np.mean((np.log1p(np.clip(got[ok], 0, None)) - np.log1p(ref[ok])) ** 2))
+
+    assert err(e) < err(t)
     r = run("info", out)
     assert r.exit_code == 0 and f"level:     small (CHECK renders {check:.2f} dB)" in r.output
+    assert "residual:  4-8-8-3 (139 parameters), float16" in r.output
     doc = json.loads(run("info", out, "--json").stdout)
     assert doc["entries"][0]["level"] == "small" and doc["entries"][0]["check_psnr"] == check
+    assert doc["entries"][0]["residual"]["widths"] == [4, 8, 8, 3]
+
+
+def test_level_small_stores_the_latent_alone_when_the_residual_does_not_render_better(work, tmp_path):
+    out = tmp_path / "small0.brdfz"
+    # zero steps: the residual stays zero, which renders exactly as the latent, so it is not kept
+    rows = encode_rows(work / "ggx-red-plastic.binary", "--level", "small", "--finetune-steps", "0", "-o", out)
+    e = read_archive(str(out)).entries[0]
+    assert isinstance(e, LatentEntry) and e.residual is None
+    assert rows[0]["level"] == "tiny" == level_of_entry(e)
 
 
 def test_max_bytes_picks_the_largest_level_that_fits(work, tmp_path):
@@ -99,7 +131,7 @@ def test_target_psnr_takes_the_smallest_level_that_reaches_it(work, tmp_path):
                        "-o", tmp_path / "hard.brdfz")[0]
     scores = hard["level_check_psnr"]
     assert set(scores) == {"tiny", "small"}  # every level within the budget was tried
-    assert hard["level"] == max(scores, key=scores.get)  # missed: the best CHECK score is stored
+    assert scores[hard["level"]] == max(scores.values())  # missed: the best CHECK score is stored
     stored = read_archive(str(tmp_path / "hard.brdfz")).entries[0]
     assert level_of_entry(stored) == hard["level"]
 
@@ -122,6 +154,6 @@ def test_max_bytes_keeps_the_latent_when_it_renders_better(work, tmp_path):
                        "-o", tmp_path / "b1100.brdfz")
     scores = rows[0]["level_check_psnr"]
     assert set(scores) == {"small", "tiny"}  # the largest that fits, then the latent to compare
-    assert rows[0]["level"] == max(scores, key=scores.get)
+    assert scores[rows[0]["level"]] == max(scores.values())
     e = read_archive(str(tmp_path / "b1100.brdfz")).entries[0]
     assert level_of_entry(e) == rows[0]["level"] and (tmp_path / "b1100.brdfz").stat().st_size <= 1100

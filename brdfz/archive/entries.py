@@ -107,6 +107,12 @@ CORRECTION_GAIN_OFFSET = 1  # correction kind 1: per-channel log-gain and mapped
 # any gain). Kind 2: that alone (no values); kind 3: that and the gain/offset of kind 1.
 CORRECTION_MEAN_COS = 2
 CORRECTION_SIZES = {CORRECTION_GAIN_OFFSET: 6, CORRECTION_MEAN_COS: 0, CORRECTION_GAIN_OFFSET | CORRECTION_MEAN_COS: 6}
+# Kind bit 4: a residual network follows the values (a mainNet body, its output added to the
+# decoder's mapped output). An entry holds it as ``residual``, apart from ``correction``; the stored
+# Correction_Kind is the correction's kind (or 0) with this bit: 4 to 7.
+CORRECTION_RESIDUAL = 4
+STORED_CORRECTION_SIZES = {**CORRECTION_SIZES, CORRECTION_RESIDUAL: 0,
+                           **{k | CORRECTION_RESIDUAL: n for k, n in CORRECTION_SIZES.items()}}
 
 
 def _float16_exact(a, what: str, name) -> np.ndarray:
@@ -127,14 +133,16 @@ class LatentEntry(_Entry):
     to float16 here, so the entry equals what a reader gets back). ``correction`` is None or
     ``(kind, values)``: kind 1 (:data:`CORRECTION_GAIN_OFFSET`) holds 6 float16 values v, applied
     by the decoder as y_c += v[3 + c] on the mapped output, then f_r,c *= exp(v[c]) after the
-    inverse value mapping (c = R, G, B; spec/FORMAT.md section 7.1).
+    inverse value mapping (c = R, G, B; spec/FORMAT.md section 7.1). ``residual`` is None or a
+    :class:`MainnetEntry` (its name and metadata are not stored) whose network, without the ReLU
+    after its last layer, is added to the decoder's mapped output at the same direction pair.
     """
 
     kind = "latent"
     kind_code = L.KIND_LATENT
 
     def __init__(self, name: str, z, model_hash: bytes, model_name: str, metadata: dict | None = None,
-                 dtype: str = "float32", correction=None):
+                 dtype: str = "float32", correction=None, residual=None):
         self.name = _check_name(name)
         z = np.asarray(z)
         if z.ndim != 1 or not 1 <= z.size <= L.MAX_LATENT_DIM:
@@ -157,6 +165,7 @@ class LatentEntry(_Entry):
             raise InvalidEntryError(f"entry {name!r}: invalid model name {model_name!r}: {why}")
         self.model_name = model_name
         self.correction = _check_correction(name, correction)
+        self.residual = _check_residual(name, residual)
         self.metadata = _check_metadata(name, metadata)
 
     @property
@@ -176,10 +185,21 @@ class LatentEntry(_Entry):
         corr = None if self.correction is None else (self.correction[0], self.correction[1].tobytes())
         # the model is identified by its 16-byte ID (what 2.0 stores): an entry read from a 1.0 file
         # (full SHA-256) equals the same entry written to and read from 2.0
-        return (self.name, self.z.tobytes(), self.model_id, self.model_name, self.dtype, corr, self._meta_key())
+        res = None if self.residual is None else (self.residual.dtype, self.residual.widths,
+                                                  self.residual.quantized_bytes)
+        return (self.name, self.z.tobytes(), self.model_id, self.model_name, self.dtype, corr, res,
+                self._meta_key())
+
+    @property
+    def stored_correction_kind(self) -> int:
+        """Correction_Kind as stored: the correction's kind (0 without one), plus 4 with a residual."""
+        kind = 0 if self.correction is None else self.correction[0]
+        return kind | (CORRECTION_RESIDUAL if self.residual is not None else 0)
 
     def __repr__(self):
         extra = "" if self.correction is None else f", correction kind {self.correction[0]}"
+        if self.residual is not None:
+            extra += f", residual {'-'.join(map(str, self.residual.widths))} {self.residual.dtype}"
         return f"LatentEntry({self.name!r}, d={self.dim} {self.dtype}, model={self.model_name or self.model_hash.hex()[:12]!r}{extra})"
 
 
@@ -202,6 +222,15 @@ def _check_correction(name, correction):
         if not np.all(np.isfinite(v.astype(np.float32))):
             raise InvalidEntryError(f"entry {name!r}: correction holds NaN or infinite values")
     return kind, _float16_exact(v, "the correction", name)
+
+
+def _check_residual(name, residual):
+    if residual is None:
+        return None
+    if not isinstance(residual, MainnetEntry):
+        raise InvalidEntryError(f"entry {name!r}: residual must be None or a MainnetEntry")
+    # kept as a reader gets it back: the stored (rounded) weights, the entry's name, no metadata
+    return MainnetEntry._from_payload(name, residual.widths, residual.dtype, residual.quantized_bytes, None)
 
 
 class MainnetEntry(_Entry):

@@ -52,6 +52,19 @@ def mainnet_eval(layers, x) -> np.ndarray:
     return h
 
 
+def residual_eval(layers, x) -> np.ndarray:
+    """A latent entry's residual network in float32 (spec section 7.1): the MLP of
+    :func:`mainnet_eval` without the ReLU after its last layer, so the output may be negative."""
+    h = np.asarray(x, dtype=np.float32)
+    h = h.reshape(-1, h.shape[-1])
+    layers = _layers_of(layers)
+    for i, (W, b) in enumerate(layers):
+        h = h @ np.asarray(W, np.float32) + np.asarray(b, np.float32)
+        if i < len(layers) - 1:
+            h = np.maximum(h, np.float32(0))
+    return h
+
+
 def unmap_output(y) -> np.ndarray:
     """Mapped output y -> f_r (1/sr): expm1 applied four times to 0.15 * y. float64, +inf on overflow."""
     v = OUTPUT_SCALE * np.asarray(y, dtype=np.float64)

@@ -27,18 +27,17 @@ MAX_PAYLOAD = 4 * L.MAX_PARAMS + 8 * L.MAX_LAYERS  # the largest mainNet payload
 def encode_body(entry) -> tuple[int, int, bytes]:
     """(kind code, flags, body) of one entry."""
     if isinstance(entry, LatentEntry):
-        if len(entry.model_hash) != 32 or not entry.model_name or entry.correction is not None:
+        if (len(entry.model_hash) != 32 or not entry.model_name or entry.correction is not None
+                or entry.residual is not None):
             raise InvalidEntryError(f"entry {entry.name!r}: format 1.0 needs the model's full SHA-256 and "
-                                    "name, and has no correction block")
+                                    "name, and has no correction block or residual network")
         mname = entry.model_name.encode("utf-8")
         body = (
             bytes([entry.dim, len(mname)]) + entry.model_hash + mname + entry.z.astype("<f4").tobytes()
         )
         return L.KIND_LATENT, 0, body
     if isinstance(entry, MainnetEntry):
-        head = bytes([L.MAINNET_ARCH_V1, L.DTYPE_CODES[entry.dtype], len(entry.widths) - 1])
-        head += b"".join(_U16.pack(w) for w in entry.widths)
-        return L.KIND_MAINNET, 0, head + compress(entry.quantized_bytes)
+        return L.KIND_MAINNET, 0, mainnet_body(entry)
     if isinstance(entry, ModelEntry):
         if entry._frame is None:
             entry._frame = compress(entry.onnx_bytes)
@@ -52,6 +51,8 @@ def decoded_size(e) -> int:
     n = len(encode_metadata(e.metadata))  # an upper bound of the metadata frame's content
     if isinstance(e, MainnetEntry):
         n += len(e.quantized_bytes)
+    elif isinstance(e, LatentEntry) and e.residual is not None:
+        n += len(e.residual.quantized_bytes)
     elif isinstance(e, ModelEntry):
         n += len(e.onnx_bytes)
     return n
@@ -99,6 +100,51 @@ def read_entry_name(mv, p: int, nlen: int, where: str, names: set) -> str:
     return name
 
 
+def mainnet_body(entry) -> bytes:
+    """A mainNet's fields as stored (kind 2 bodies, latent residual blocks): Arch, Dtype,
+    Layer_Count, Widths, then the payload as one zstd frame."""
+    head = bytes([L.MAINNET_ARCH_V1, L.DTYPE_CODES[entry.dtype], len(entry.widths) - 1])
+    head += b"".join(_U16.pack(w) for w in entry.widths)
+    return head + compress(entry.quantized_bytes)
+
+
+def plan_mainnet_fields(rec: Record, body, major: int, what: str):
+    """Pass 1 of a mainNet's fields at the start of ``body`` (filling it: the payload frame ends it):
+    checks them, queues the payload frame, and returns ``weights(outs)`` -> (widths, dtype, float32
+    layers, payload bytes) for pass 2. ``what`` names the field in errors ("mainnet", "residual")."""
+    where = rec.where
+    if len(body) < 3:
+        raise InvalidFieldError(f"{where}: {what} body size mismatch ({len(body)} bytes)")
+    arch, code, nl = body[0], body[1], body[2]
+    if arch != L.MAINNET_ARCH_V1:
+        raise InvalidFieldError(f"{where}: unsupported {what} architecture {arch}")
+    if code not in L.DTYPE_NAMES or (major == 1 and code not in L.V1_DTYPE_CODES):
+        raise InvalidFieldError(f"{where}: unknown {what} dtype code {code}")
+    dtype = L.DTYPE_NAMES[code]
+    if not 1 <= nl <= L.MAX_LAYERS:
+        raise InvalidFieldError(f"{where}: invalid {what} layer count {nl} (1 to {L.MAX_LAYERS})")
+    head = 3 + 2 * (nl + 1)
+    if len(body) < head:
+        raise InvalidFieldError(f"{where}: {what} body size mismatch ({len(body)} bytes, widths need {head})")
+    widths = tuple(_U16.unpack_from(body, 3 + 2 * j)[0] for j in range(nl + 1))
+    why = widths_problem(widths)
+    if why:
+        cls = LimitError if "limit" in why else InvalidFieldError
+        raise cls(f"{where}: invalid {what} widths: {why}")
+    need = payload_size(widths, dtype)
+    rec.frames.append(frame_header(body[head:], f"{what} payload", MAX_PAYLOAD, where, expected=need))
+    slot = len(rec.frames) - 1
+
+    def weights(outs):
+        try:
+            layers = decode_weights(outs[slot], widths, dtype)
+        except ValueError as e:
+            raise InvalidFieldError(f"{where}: invalid {what} weights: {e}") from None
+        return widths, dtype, layers, bytes(outs[slot])
+
+    return weights
+
+
 def plan_body(rec: Record, major: int, plan_latent=None) -> None:
     """Pass 1 of an entry's body (the kind's fixed fields, frame headers); sets ``rec.build``.
     ``plan_latent(rec)`` plans a 2.0 latent body (its layout differs from 1.x)."""
@@ -127,35 +173,12 @@ def plan_body(rec: Record, major: int, plan_latent=None) -> None:
             raise InvalidFieldError(f"{where}: latent holds a non-finite value (NaN or infinity)")
         rec.build = lambda outs, meta: LatentEntry(rec.name, z, mhash, mname, meta)
     elif rec.kind == L.KIND_MAINNET:
-        if len(body) < 3:
-            raise InvalidFieldError(f"{where}: mainnet body size mismatch ({len(body)} bytes)")
-        arch, code, nl = body[0], body[1], body[2]
-        if arch != L.MAINNET_ARCH_V1:
-            raise InvalidFieldError(f"{where}: unsupported mainnet architecture {arch}")
-        if code not in L.DTYPE_NAMES or (major == 1 and code not in L.V1_DTYPE_CODES):
-            raise InvalidFieldError(f"{where}: unknown mainnet dtype code {code}")
-        dtype = L.DTYPE_NAMES[code]
-        if not 1 <= nl <= L.MAX_LAYERS:
-            raise InvalidFieldError(f"{where}: invalid mainnet layer count {nl} (1 to {L.MAX_LAYERS})")
-        head = 3 + 2 * (nl + 1)
-        if len(body) < head:
-            raise InvalidFieldError(f"{where}: mainnet body size mismatch ({len(body)} bytes, widths need {head})")
-        widths = tuple(_U16.unpack_from(body, 3 + 2 * j)[0] for j in range(nl + 1))
-        why = widths_problem(widths)
-        if why:
-            cls = LimitError if "limit" in why else InvalidFieldError
-            raise cls(f"{where}: invalid mainnet widths: {why}")
-        need = payload_size(widths, dtype)
-        rec.frames.append(frame_header(body[head:], "mainnet payload", MAX_PAYLOAD, where, expected=need))
-        slot = len(rec.frames) - 1
+        weights = plan_mainnet_fields(rec, body, major, "mainnet")
 
         def build_mainnet(outs, m):
+            widths, dtype, layers, payload = weights(outs)
             try:
-                layers = decode_weights(outs[slot], widths, dtype)
-            except ValueError as e:
-                raise InvalidFieldError(f"{where}: invalid mainnet weights: {e}") from None
-            try:
-                return MainnetEntry(rec.name, layers, dtype, m, _payload=bytes(outs[slot]))
+                return MainnetEntry(rec.name, layers, dtype, m, _payload=payload)
             except InvalidEntryError as e:  # cannot happen for a payload decode_weights accepted
                 raise InvalidFieldError(f"{where}: {e.message}") from None
 

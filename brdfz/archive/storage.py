@@ -41,7 +41,7 @@ def stored_form(entry, metadata: str = DEFAULT_METADATA, latent_dtype: str = DEF
         if metadata == "full" and isinstance(meta.get("encoder"), dict):
             meta["encoder"] = dict(meta["encoder"], latent_dtype=latent_dtype)
         return LatentEntry(entry.name, entry.z, entry.model_hash, entry.model_name if metadata == "full" else "",
-                           meta, dtype=latent_dtype, correction=entry.correction)
+                           meta, dtype=latent_dtype, correction=entry.correction, residual=entry.residual)
     if isinstance(entry, MainnetEntry):
         return MainnetEntry(entry.name, entry.layers, entry.dtype, meta, _payload=entry.quantized_bytes)
     return entry

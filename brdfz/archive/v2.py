@@ -17,14 +17,16 @@ import numpy as np
 
 from . import layout as L
 from .compact import decode_compact, encode_compact, is_compact
-from .entries import CORRECTION_SIZES, LatentEntry, ModelEntry, UnknownEntry, text_problem
+from .entries import CORRECTION_RESIDUAL, STORED_CORRECTION_SIZES, LatentEntry, MainnetEntry, ModelEntry, UnknownEntry, text_problem
 from .errors import (
     ChecksumError, InvalidEntryError, InvalidFieldError, LimitError, MetadataError, ReservedBitError,
     TrailingDataError, TruncatedError,
 )
 from .frames import compress, decompress, frame_header
 from .metadata import SchemaViolation, decode_metadata_list, encode_metadata_list
-from .records import Decoded, Record, decoded_size, encode_body, plan_body, read_entry_name
+from .records import (
+    Decoded, Record, decoded_size, encode_body, mainnet_body, plan_body, plan_mainnet_fields, read_entry_name,
+)
 from .varint import VarintError, decode_varint, encode_varint
 
 _U32 = struct.Struct("<I")
@@ -48,9 +50,12 @@ def _latent_body(e: LatentEntry, index: int) -> bytes:
     code = L.LATENT_DTYPE_CODES[e.dtype]
     z = e.z.astype("<f4" if e.dtype == "float32" else "<f2").tobytes()
     body = encode_varint(index) + bytes([e.dim, code]) + z
-    if e.correction is not None:
-        kind, values = e.correction
+    kind = e.stored_correction_kind
+    if kind:
+        values = np.zeros(0, np.float32) if e.correction is None else e.correction[1]
         body += bytes([kind, values.size]) + values.astype("<f2").tobytes()
+    if e.residual is not None:
+        body += mainnet_body(e.residual)
     return body
 
 
@@ -316,23 +321,34 @@ def _plan_latent(rec: Record, models) -> None:
     z = np.frombuffer(body, dtype="<f4" if dtype == "float32" else "<f2", count=d, offset=p).astype(np.float32)
     if not np.all(np.isfinite(z)):
         raise InvalidFieldError(f"{where}: latent holds a non-finite value (NaN or infinity)")
-    correction = None
+    correction, residual = None, None
     if len(body) > need:
         if len(body) < need + 2:
             raise InvalidFieldError(f"{where}: latent body size mismatch ({len(body)} bytes: a correction "
                                     "block needs at least 2)")
         ckind, ccount = body[need], body[need + 1]
-        if ckind not in CORRECTION_SIZES:
+        if ckind not in STORED_CORRECTION_SIZES:
             raise InvalidFieldError(f"{where}: unknown latent correction kind {ckind} (cannot decode the entry)")
-        if ccount != CORRECTION_SIZES[ckind]:
+        if ccount != STORED_CORRECTION_SIZES[ckind]:
             raise InvalidFieldError(f"{where}: latent correction kind {ckind} has {ccount} values, it needs "
-                                    f"{CORRECTION_SIZES[ckind]}")
-        if len(body) != need + 2 + 2 * ccount:
-            raise InvalidFieldError(f"{where}: latent body size mismatch ({len(body)} bytes, fields need "
-                                    f"{need + 2 + 2 * ccount})")
+                                    f"{STORED_CORRECTION_SIZES[ckind]}")
+        end = need + 2 + 2 * ccount
+        if len(body) < end or (len(body) != end and not ckind & CORRECTION_RESIDUAL):
+            raise InvalidFieldError(f"{where}: latent body size mismatch ({len(body)} bytes, fields need {end})")
         values = np.frombuffer(body, dtype="<f2", count=ccount, offset=need + 2).astype(np.float32)
         if not np.all(np.isfinite(values)):
             raise InvalidFieldError(f"{where}: latent correction holds a non-finite value (NaN or infinity)")
-        correction = (ckind, values)
+        if ckind & ~CORRECTION_RESIDUAL:
+            correction = (ckind & ~CORRECTION_RESIDUAL, values)
+        if ckind & CORRECTION_RESIDUAL:
+            residual = plan_mainnet_fields(rec, body[end:], 2, "residual")
     mid, mname = models[index]
-    rec.build = lambda outs, meta: LatentEntry(rec.name, z, mid, mname, meta, dtype=dtype, correction=correction)
+
+    def build_latent(outs, meta):
+        res = None
+        if residual is not None:
+            widths, rdtype, layers, payload = residual(outs)
+            res = MainnetEntry(rec.name, layers, rdtype, None, _payload=payload)
+        return LatentEntry(rec.name, z, mid, mname, meta, dtype=dtype, correction=correction, residual=res)
+
+    rec.build = build_latent

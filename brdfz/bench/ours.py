@@ -88,13 +88,14 @@ register_method("brdfz-mainnet", Mainnet, description=Mainnet.description)
 class Level(_Ours):
     """One level of ``brdfz encode --level`` (``brdfz.levels``): the size knob's points in the bench."""
 
-    description = "brdfz encode --level NAME (tiny = the latent entry; others standalone mainNets)"
+    description = ("brdfz encode --level NAME (tiny = the latent entry; small = the latent with a residual "
+                   "network; the others standalone mainNets)")
 
     def __init__(self, ctx, name):
         from ..levels import get_level
 
         self.level = get_level(name.rsplit("-", 1)[1])
-        self.mode = self.level.kind
+        self.mode = "mainnet" if self.level.kind == "mainnet" else "latent"  # the model its entries need
         self.name = name
         super().__init__(ctx)
 

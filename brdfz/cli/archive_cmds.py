@@ -36,7 +36,10 @@ def entry_info(arc, e, size: int) -> dict:
                  model_sha256=e.model_hash.hex(), model_embedded=model is not None,
                  model_entry=model.name if model else None,
                  correction=None if e.correction is None else
-                 {"kind": e.correction[0], "values": [float(v) for v in e.correction[1]]})
+                 {"kind": e.correction[0], "values": [float(v) for v in e.correction[1]]},
+                 residual=None if e.residual is None else
+                 {"dtype": e.residual.dtype, "widths": list(e.residual.widths), "params": e.residual.n_params,
+                  "payload_bytes": len(e.residual.quantized_bytes)})
     elif isinstance(e, MainnetEntry):
         d.update(dtype=e.dtype, widths=list(e.widths), params=e.n_params,
                  quantization=_quantization(e.dtype), payload_bytes=len(e.quantized_bytes))
@@ -104,6 +107,10 @@ def info_cmd(file, as_json):
             if d["correction"]:
                 click.echo(f"    correction: kind {d['correction']['kind']} "
                            f"[{', '.join(f'{v:.4g}' for v in d['correction']['values'])}]")
+            if d["residual"]:
+                r = d["residual"]
+                click.echo(f"    residual:  {'-'.join(map(str, r['widths']))} ({r['params']:,} parameters), "
+                           f"{r['dtype']}, added to the decoder's output")
             emb = f"embedded as '{d['model_entry']}'" if d["model_embedded"] else "not embedded"
             click.echo(f"    model:     {d['model_name'] or '(name not recorded)'} ({emb})")
             label = "sha256:   " if len(d["model_sha256"]) == 64 else "model id: "  # 2.0 stores 16 bytes

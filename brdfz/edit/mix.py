@@ -170,8 +170,10 @@ def edit_entry(entry, space, edits, name: str | None = None):
     history += [[k, float(f"{v:.6g}")] for k, v in edits]
     extra["trait_edits"] = history
     meta["extra"] = extra
-    # the entry's correction block (gain/offset, mean-cos form) applies to the moved latent as well
+    # the entry's correction block (gain/offset, mean-cos form) and residual network correct the
+    # decoder's output, and apply to the moved latent as well
     return LatentEntry(name or entry.name, z, entry.model_hash, entry.model_name, meta,
+                       residual=getattr(entry, "residual", None),
                        **_entry_kwargs(entry, block=getattr(entry, "correction", None)))
 
 

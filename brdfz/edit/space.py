@@ -41,6 +41,20 @@ def entry_decoding(entry) -> tuple:
     return decoding(entry)
 
 
+def entry_residual(entry):
+    """The layers of a latent entry's residual network, or None."""
+    res = getattr(entry, "residual", None)
+    return None if res is None else res.layers
+
+
+def residual_at(layers, theta_h, theta_d, phi_d) -> np.ndarray:
+    """A residual network's output (N, 3) at Rusinkiewicz angles (spec section 10's features)."""
+    from ..features import angle_features
+    from ..runtime.mainnet.network import residual_eval_numpy
+
+    return residual_eval_numpy(layers, angle_features(theta_h, theta_d, phi_d)).astype(np.float64)
+
+
 class LatentSpace:
     """One model's latent space: ``fr(z, th, td, pd)`` -> (N, 3) f_r (1/sr), 0 below the horizon.
 
@@ -59,14 +73,17 @@ class LatentSpace:
         self.traits = {k: np.asarray(v, np.float64) for k, v in (traits or {}).items()}
         self.trait_source = trait_source
 
-    def fr(self, z, theta_h, theta_d, phi_d, mean_cos: bool = False, correction=None) -> np.ndarray:
+    def fr(self, z, theta_h, theta_d, phi_d, mean_cos: bool = False, correction=None, residual=None) -> np.ndarray:
         """f_r (N, 3) of latent z; ``mean_cos``: the latent decodes to f_r times the mean cosine
-        (an RGL input of a model that learned RGL materials that way), so divide by it."""
+        (an RGL input of a model that learned RGL materials that way), so divide by it;
+        ``residual``: a residual network's layers, added to the mapped output."""
         z = np.asarray(z, np.float32).reshape(-1)
         if z.size != self.latent_dim:
             raise BrdfzError(f"latent of {z.size} values for model {self.name} ({self.latent_dim}-D)")
         th, td, pd = (np.asarray(a, np.float64).ravel() for a in np.broadcast_arrays(theta_h, theta_d, phi_d))
         y = self.mapped(z, th, td, pd)
+        if residual is not None:
+            y += residual_at(residual, th, td, pd)
         if correction is not None:
             y += np.asarray(correction, np.float64)[3:]
         with np.errstate(over="ignore"):
@@ -102,9 +119,11 @@ class LatentSpace:
         return lambda th, td, pd: self.fr(z, th, td, pd, mean_cos, correction)
 
     def entry_brdf(self, entry):
-        """The material of a latent entry of this model, as decoding it gives."""
+        """The material of a latent entry of this model, as decoding it gives (its residual too)."""
         correction, mean_cos = entry_decoding(entry)
-        return self.brdf(entry.z, mean_cos, correction)
+        residual = entry_residual(entry)
+        z = np.asarray(entry.z, np.float32).copy()
+        return lambda th, td, pd: self.fr(z, th, td, pd, mean_cos, correction, residual)
 
     def trait(self, name: str) -> np.ndarray:
         """The unit direction of trait ``name`` (NoTraitsError / BrdfzError when unavailable)."""

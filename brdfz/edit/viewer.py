@@ -146,14 +146,20 @@ class DecodedGrid(LiveNet):
     the identity for the shipped models), rounded to float16 as the page gets it; read trilinearly,
     then the unmap, the mean-cos form and the gain."""
 
-    def __init__(self, space, z, correction=None, mean_cos=False, grid=DECODED_GRID):
+    def __init__(self, space, z, correction=None, mean_cos=False, grid=DECODED_GRID, residual=None):
+        from .space import residual_at
+
         gain, offset = np.ones(3), np.zeros(3)
         if correction is not None:
             c = np.asarray(correction, np.float64)
             gain, offset = np.exp(c[:3]), c[3:6]
         self.grid = tuple(int(g) for g in grid)
+        nodes = grid_nodes(self.grid)
+        y = space.mapped(z, *nodes) + offset
+        if residual is not None:  # a residual network belongs to the decoder's output
+            y = y + residual_at(residual, *nodes)
         with np.errstate(over="ignore"):
-            y = map_output(space.unmap(space.mapped(z, *grid_nodes(self.grid)) + offset))
+            y = map_output(space.unmap(y))
         lim = float(np.finfo(np.float16).max)
         self.table = np.clip(y, -lim, lim).astype(np.float16).reshape(*self.grid, 3)
         super().__init__(None, gain, np.zeros(3), bool(mean_cos),
@@ -167,9 +173,10 @@ class DecoderNet(LiveNet):
     """A latent entry as ``brdfz decode`` gives it: its decoder evaluated at every point (the
     reference the page's decoded grid is measured against)."""
 
-    def __init__(self, space, z, correction=None, mean_cos=False):
+    def __init__(self, space, z, correction=None, mean_cos=False, residual=None):
         super().__init__(None, np.ones(3), np.zeros(3), bool(mean_cos), "its decoder, per point")
         self.space, self.z, self.correction = space, np.asarray(z, np.float32), correction
+        self.residual = residual
 
     def fr(self, wi, wo) -> np.ndarray:
         th, td, pd = dirs_to_rusinkiewicz(np.asarray(wi, np.float64).reshape(-1, 3),
@@ -177,26 +184,27 @@ class DecoderNet(LiveNet):
         return self.brdf(th, td, pd)
 
     def brdf(self, theta_h, theta_d, phi_d) -> np.ndarray:
-        return self.space.fr(self.z, theta_h, theta_d, phi_d, self.mean_cos, self.correction)
+        return self.space.fr(self.z, theta_h, theta_d, phi_d, self.mean_cos, self.correction, self.residual)
 
 
 def entry_decoder(entry, archive=None, space=None) -> DecoderNet:
-    from .space import entry_decoding, space_for_entry
+    from .space import entry_decoding, entry_residual, space_for_entry
 
     correction, mean_cos = entry_decoding(entry)
-    return DecoderNet(space or space_for_entry(entry, archive), entry.z, correction, mean_cos)
+    return DecoderNet(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, entry_residual(entry))
 
 
 def entry_view(entry, archive=None, space=None, grid=DECODED_GRID) -> LiveNet:
     """What the page shows for a latent or mainnet entry (the page's model of it, in numpy).
     ``space``: the latent's model (``space_for_entry``), when the caller has it."""
     from ..archive import MainnetEntry
-    from .space import entry_decoding, space_for_entry
+    from .space import entry_decoding, entry_residual, space_for_entry
 
     if isinstance(entry, MainnetEntry):
         return mainnet_net(entry)
     correction, mean_cos = entry_decoding(entry)
-    return DecodedGrid(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, grid)
+    return DecodedGrid(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, grid,
+                       entry_residual(entry))
 
 
 def mainnet_net(entry) -> LiveNet:

@@ -39,6 +39,9 @@ def entry_key(entry) -> str:
         correction, mean_cos = entry_decoding(entry)
     h.update(b"c" + (np.ascontiguousarray(correction, dtype="<f8").tobytes() if correction is not None else b""))
     h.update(b"m1" if mean_cos else b"m0")
+    res = getattr(entry, "residual", None)
+    if res is not None:  # the residual's stored form: dtype, widths, weight bytes
+        h.update(b"r" + res.dtype.encode() + bytes(str(res.widths), "ascii") + res.quantized_bytes)
     return h.hexdigest()[:32]
 
 

@@ -50,6 +50,13 @@ def merl_grid_features() -> np.ndarray:
     return _GRID_FEATURES
 
 
+def grid_residual(layers) -> np.ndarray:
+    """A residual network's output at the valid bin centres (float64, in the table's C order)."""
+    from .mainnet.network import residual_eval_numpy
+
+    return residual_eval_numpy(layers, merl_grid_features()).astype(np.float64)
+
+
 def grid_features(conv: Conventions) -> np.ndarray:
     """A model's features of the MERL bin centres above the horizon, in the table's C order (cached)."""
     key = conv.features
@@ -296,8 +303,12 @@ class NPRuntime:
         return plan.interpolate(y)
 
     def decode_table(self, z: np.ndarray, name: str = "", progress=None, mean_cos_input: bool = False,
-                     phi_stride: int | None = None, correction=None) -> MerlTable:
+                     phi_stride: int | None = None, correction=None, residual=None) -> MerlTable:
+        """The latent's MERL table; ``residual``: a residual network's layers (spec section 7.1),
+        evaluated at every bin (it is cheap) and added to the decoder's mapped output."""
         y = self.decode_grid_mapped(z, progress, phi_stride)
+        if residual is not None:
+            y = np.asarray(y, np.float64) + grid_residual(residual)
         return table_from_mapped(y, name, self.conventions, mean_cos_input, correction)
 
 

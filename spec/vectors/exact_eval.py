@@ -90,16 +90,17 @@ def features(theta_h: float, theta_d: float, phi_d: float) -> tuple[list[float],
         return [_round_float32(v) for v in x], above
 
 
-def network(layers, x: list[float]) -> list[Fraction]:
-    """Dense layers with ReLU after each, exactly (float32 inputs and weights are exact rationals)."""
+def network(layers, x: list[float], last_relu: bool = True) -> list[Fraction]:
+    """Dense layers with ReLU after each, exactly (float32 inputs and weights are exact rationals);
+    ``last_relu=False``: none after the last layer (a latent entry's residual network)."""
     h = [Fraction(v) for v in x]
-    for W, b in layers:
+    for n, (W, b) in enumerate(layers):
         W = np.asarray(W, np.float32)
         b = np.asarray(b, np.float32)
         out = []
         for j in range(W.shape[1]):
             acc = Fraction(float(b[j])) + sum(Fraction(float(W[i, j])) * h[i] for i in range(W.shape[0]))
-            out.append(max(acc, Fraction(0)))
+            out.append(max(acc, Fraction(0)) if last_relu or n < len(layers) - 1 else acc)
         h = out
     return h
 
@@ -123,3 +124,13 @@ def eval_at(layers, angles) -> dict:
         ys.append([float(v) for v in y])
         fs.append([unmap(v) if above else 0.0 for v in y])
     return {"angles": [list(a) for a in angles], "x": xs, "y": ys, "f_r": fs}
+
+
+def residual_eval_at(layers, angles) -> dict:
+    """The ``eval`` object of a golden residual network: x and its output r (no last ReLU)."""
+    xs, rs = [], []
+    for th, td, pd in angles:
+        x, _ = features(th, td, pd)
+        xs.append(x)
+        rs.append([float(v) for v in network(layers, x, last_relu=False)])
+    return {"angles": [list(a) for a in angles], "x": xs, "r": rs}

@@ -175,6 +175,12 @@ def expected_entry(e, version="1.0"):
                  model_id=e.model_id.hex(), model_name=e.model_name,
                  correction=None if e.correction is None else {"kind": e.correction[0],
                                                               "values": _floats(e.correction[1])})
+        if e.residual is not None:
+            r = e.residual
+            d["residual"] = {"dtype": r.dtype, "widths": list(r.widths), "params": r.n_params,
+                             "payload_sha256": hashlib.sha256(r.quantized_bytes).hexdigest(),
+                             "layers": [{"W": _nested(W), "b": _floats(b)} for W, b in r.stored_layers()],
+                             "eval": exact_eval.residual_eval_at(r.stored_layers(), EVAL_ANGLES)}
     elif isinstance(e, MainnetEntry):
         d.update(dtype=e.dtype, widths=list(e.widths), params=e.n_params,
                  payload_sha256=hashlib.sha256(e.quantized_bytes).hexdigest())

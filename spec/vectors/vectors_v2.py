@@ -77,6 +77,14 @@ def correction_block(values, kind=1, count=None):
 CORRECTION = np.array([0.0625, -0.125, 0.03125, 0.25, -0.5, 0.0], dtype=np.float32)  # log-gains, offsets
 
 
+def residual_layers(M, widths, seed):
+    """A residual network's layers: small outputs of both signs (its last layer has no ReLU)."""
+    layers = M.random_layers(widths, seed=seed)
+    W, b = layers[-1]
+    layers[-1] = (W * np.float32(0.25), np.array([-0.25, 0.125, -0.5], dtype=np.float32)[: b.size])
+    return layers
+
+
 def golden_v2(add, M):
     """``add(name, entries, desc, data=None, canonical=True, skipped=(), version="2.0")``; M: make_vectors."""
     sha, sha_x, mname = M.MODEL_SHA, M.EXTERNAL_SHA, M.MODEL_NAME
@@ -99,6 +107,16 @@ def golden_v2(add, M):
     add("v2-latent-mean-cos-correction", [LatentEntry("rgl-like+", M.Z_GOLD, sha, mname, est, dtype="float16",
                                                       correction=(3, CORRECTION))],
         "2.0: correction kind 3: mean-cosine input and the 6 gain/offset values of kind 1", version="2.0")
+    residual = MainnetEntry("r", residual_layers(M, (4, 6, 5, 3), 11), "float16")
+    add("v2-latent-residual", [LatentEntry("gold-metallic-paint", M.Z_GOLD, sha, "", est, dtype="float16",
+                                           residual=residual)],
+        "2.0: correction kind 4: a residual network (4-6-5-3, float16) added to the decoder's mapped output; "
+        "its `eval` lists x and the network's output r (no ReLU after the last layer)", version="2.0")
+    add("v2-latent-residual-correction", [LatentEntry("rgl-like+", M.Z_GOLD, sha, "", est, dtype="float16",
+                                                      correction=(3, CORRECTION), residual=MainnetEntry(
+                                                          "r", residual_layers(M, (4, 6, 5, 3), 12), "mixed8"))],
+        "2.0: correction kind 7: mean-cosine input, the 6 gain/offset values and a mixed8 residual network",
+        version="2.0")
     add("v2-latent-full-metadata", [LatentEntry("gold-metallic-paint", M.Z_GOLD, sha, mname, M.META_GOLD,
                                                 dtype="float16")],
         "2.0: full metadata: the JSON object goes to the file header's metadata block (one zstd frame)",
@@ -274,8 +292,26 @@ def malformed_v2(add, M):
         "2.0: NaN in a float32 z")
     add("v2-correction-cut", one(record2(1, "g", body + b"\x01", comp)), "invalid_field",
         "a correction block needs at least 2", "2.0: one byte after z")
-    add("v2-correction-unknown-kind", one(record2(1, "g", body + correction_block(CORRECTION, kind=4), comp)),
-        "invalid_field", "unknown latent correction kind 4", "2.0: correction kind 4 (not assigned): the entry cannot be decoded")
+    add("v2-correction-unknown-kind", one(record2(1, "g", body + correction_block(CORRECTION, kind=8), comp)),
+        "invalid_field", "unknown latent correction kind 8", "2.0: correction kind 8 (not assigned): the entry cannot be decoded")
+    # -- residual networks (correction kinds 4-7): a 4-6-5-3 float16 network after the values
+    rw = (4, 6, 5, 3)
+    rgood = encode_weights(residual_layers(M, rw, 11), "float16")
+    res = lambda kind, net, values=(): body + correction_block(values, kind=kind) + net  # noqa: E731
+    add("v2-residual-missing", one(record2(1, "g", res(4, b""), comp)), "invalid_field",
+        "residual body size mismatch", "2.0: correction kind 4 (a residual network) and nothing after it")
+    add("v2-residual-not-flagged", one(record2(1, "g", res(1, M.mainnet_body(rw, rgood, dtype=2), CORRECTION), comp)),
+        "invalid_field", "latent body size mismatch", "2.0: a residual network after a kind-1 correction (bit 2 clear)")
+    add("v2-residual-arch", one(record2(1, "g", res(4, b"\x02" + M.mainnet_body(rw, rgood, dtype=2)[1:]), comp)),
+        "invalid_field", "unsupported residual architecture 2", "2.0: a residual network with Arch 2")
+    add("v2-residual-widths", one(record2(1, "g", res(4, M.mainnet_body((4, 6, 5, 2), rgood[:-2], dtype=2)), comp)),
+        "invalid_field", "invalid residual widths", "2.0: a residual network of widths 4-6-5-2 (its output must be 3 wide)")
+    p = bytearray(rgood)
+    p[0:2] = struct.pack("<e", float("nan"))
+    add("v2-residual-nan", one(record2(1, "g", res(4, M.mainnet_body(rw, bytes(p), dtype=2)), comp)), "invalid_field",
+        "invalid residual weights", "2.0: a NaN weight in a float16 residual network")
+    add("v2-residual-size", one(record2(1, "g", res(4, M.mainnet_body(rw, rgood[:-2], dtype=2)), comp)), "invalid_field",
+        "size mismatch", "2.0: a residual payload 2 bytes shorter than its widths need")
     add("v2-correction-mean-cos-values", one(record2(1, "g", body + correction_block(CORRECTION, kind=2), comp)),
         "invalid_field", "has 6 values, it needs 0", "2.0: correction kind 2 (mean-cosine input, no values) with 6 values")
     add("v2-correction-kind-0", one(record2(1, "g", body + correction_block(CORRECTION, kind=0), comp)),

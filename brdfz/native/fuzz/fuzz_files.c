@@ -1,6 +1,6 @@
 /* Fuzz driver: opens every file named in a list (one path per line) with brdfz_open_memory and,
- * when one opens, reads everything the API offers and evaluates every mainnet. Built with
- * -fsanitize=address,undefined it turns memory errors and undefined behaviour into crashes; its
+ * when one opens, reads everything the API offers and evaluates every mainnet and residual network.
+ * Built with -fsanitize=address,undefined it turns memory errors and undefined behaviour into crashes; its
  * output, "ok PATH" or "CATEGORY PATH" per file, lets the caller check each verdict. One process
  * for many files: thousands of inputs in seconds. */
 #include <stdio.h>
@@ -48,9 +48,30 @@ static void exercise(const brdfz_archive *arc)
             abort();
         if (info.kind == BRDFZ_KIND_LATENT) {
             brdfz_latent z;
+            const brdfz_mainnet *res = NULL;
+            brdfz_result got;
             brdfz_get_latent(arc, i, &z, NULL);
-            if (strlen(z.model_name) > 255)
+            if (strlen(z.model_name) > 255 || z.correction_kind < 0 || z.correction_kind > 7)
                 abort();
+            got = brdfz_get_residual(arc, i, &res, NULL);
+            if ((got == BRDFZ_OK) != !!(z.correction_kind & BRDFZ_CORRECTION_RESIDUAL) || (got == BRDFZ_OK) != !!res)
+                abort();
+            if (res) {
+                const uint16_t *w;
+                uint32_t l, L = brdfz_mainnet_layers(res, &w);
+                if (!brdfz_mainnet_is_residual(res) || w[0] != 4 || w[L] != 3)
+                    abort();
+                for (l = 0; l < L; l++) {
+                    const float *W, *b;
+                    brdfz_mainnet_layer(res, l, &W, &b, NULL);
+                    if (W[(size_t)w[l] * w[l + 1] - 1] != W[(size_t)w[l] * w[l + 1] - 1] || b[w[l + 1] - 1] != b[w[l + 1] - 1])
+                        abort(); /* read the last value of each tensor; dequantized weights are never NaN */
+                }
+                brdfz_residual_eval(res, wi, wo, 2, rgb, NULL);
+                brdfz_residual_eval_angles(res, angles, 2, rgb, NULL);
+                if (brdfz_mainnet_eval(res, wi, wo, 2, rgb, NULL) != BRDFZ_BAD_ARGUMENT)
+                    abort(); /* a residual is not a mainnet */
+            }
         } else if (info.kind == BRDFZ_KIND_MODEL) {
             const uint8_t *bytes;
             size_t size;
@@ -61,6 +82,8 @@ static void exercise(const brdfz_archive *arc)
             brdfz_mainnet_eval(net, wi, wo, 2, rgb, NULL);
             brdfz_mainnet_eval_angles(net, angles, 2, rgb, NULL);
             brdfz_mainnet_eval_bins(net, bins, 2, rgb, NULL);
+            if (brdfz_residual_eval_angles(net, angles, 2, rgb, NULL) != BRDFZ_BAD_ARGUMENT)
+                abort(); /* nor a mainnet a residual */
         }
     }
 }

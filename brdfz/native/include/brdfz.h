@@ -49,7 +49,7 @@ typedef enum brdfz_result {
     BRDFZ_IO = 13,            /* the file cannot be opened or read */
     BRDFZ_OUT_OF_MEMORY = 14, /* the allocator returned NULL */
     BRDFZ_BAD_ARGUMENT = 15,  /* a NULL pointer, an index out of range, an entry of another kind */
-    BRDFZ_NOT_FOUND = 16      /* brdfz_find_entry: no entry of that name */
+    BRDFZ_NOT_FOUND = 16      /* brdfz_find_entry: no entry of that name; brdfz_get_residual: none */
 } brdfz_result;
 
 /* The category's name as spec section 13.2 spells it ("truncated", "checksum", ...; "ok", "io",
@@ -109,7 +109,7 @@ typedef struct brdfz_entry_info {
     int kind_code;         /* the Kind byte of the record (4-255 for BRDFZ_KIND_UNKNOWN) */
     size_t record_bytes;   /* bytes of the entry record in the file, its check included */
     size_t body_bytes;     /* bytes of the record's Body field (as stored, compressed) */
-    size_t decoded_bytes;  /* bytes of its decompressed payload (mainnet weights, model file), else 0 */
+    size_t decoded_bytes;  /* bytes of its decompressed payload (weights of a mainnet or residual, model), else 0 */
 } brdfz_entry_info;
 
 brdfz_result brdfz_get_entry_info(const brdfz_archive *archive, size_t index, brdfz_entry_info *out,
@@ -130,6 +130,11 @@ brdfz_result brdfz_get_metadata(const brdfz_archive *archive, size_t index, cons
 
 #define BRDFZ_MAX_LATENT_DIM 64
 
+/* The bits of a latent's Correction_Kind (spec section 7.1), applied in the spec's order. */
+#define BRDFZ_CORRECTION_GAIN_OFFSET 1 /* the 6 values: y_c += v[3 + c], then f_r,c *= exp(v[c]) */
+#define BRDFZ_CORRECTION_MEAN_COS 2    /* f_r /= max((cos theta_i + cos theta_o) / 2, 0.001) */
+#define BRDFZ_CORRECTION_RESIDUAL 4    /* y_c += r_c(x): a residual network, brdfz_get_residual */
+
 typedef struct brdfz_latent {
     uint32_t dim;                      /* 1 to 64 */
     float z[BRDFZ_MAX_LATENT_DIM];     /* the latent, converted exactly to float32 */
@@ -138,8 +143,8 @@ typedef struct brdfz_latent {
     int has_model_sha256;              /* 1.x entries name the full SHA-256 */
     uint8_t model_sha256[32];
     const char *model_name;            /* "" when not recorded; owned by the archive */
-    int correction_kind;               /* 0 none; 1 gain/offset, 2 mean-cosine input, 3 both */
-    uint32_t correction_count;         /* 6 for kinds 1 and 3, else 0 */
+    int correction_kind;               /* the stored Correction_Kind: 0 none, else 1-7, bits BRDFZ_CORRECTION_* */
+    uint32_t correction_count;         /* 6 with BRDFZ_CORRECTION_GAIN_OFFSET (kinds 1, 3, 5, 7), else 0 */
     float correction[6];
     int64_t model_entry;               /* index of the embedded model entry that decodes it, or -1 */
 } brdfz_latent;
@@ -164,6 +169,11 @@ typedef enum brdfz_dtype {
 } brdfz_dtype;
 
 typedef struct brdfz_mainnet brdfz_mainnet; /* owned by its archive; dequantized to float32 */
+
+/* A mainnet entry's network and a latent's residual network share this type; each is evaluated only
+ * by its own functions (brdfz_mainnet_eval* and brdfz_mainnet_merl_table for a mainnet entry,
+ * brdfz_residual_eval* for a residual; BRDFZ_BAD_ARGUMENT otherwise). 1 for a residual, else 0. */
+int brdfz_mainnet_is_residual(const brdfz_mainnet *net);
 
 brdfz_result brdfz_get_mainnet(const brdfz_archive *archive, size_t index, const brdfz_mainnet **out,
                                brdfz_error *error);
@@ -206,6 +216,26 @@ brdfz_result brdfz_mainnet_eval_bins(const brdfz_mainnet *net, const uint32_t *b
  * centre, -1 for a bin whose centre is below the horizon (MERL's "missing"). rgb holds
  * 3 * BRDFZ_MERL_BINS floats. */
 brdfz_result brdfz_mainnet_merl_table(const brdfz_mainnet *net, float *rgb, brdfz_error *error);
+
+/* ------------------------------------------------------------------------------ residual networks */
+
+/* The residual network of a latent entry whose correction_kind has BRDFZ_CORRECTION_RESIDUAL:
+ * a brdfz_mainnet owned by the archive, dequantized at open (read it with brdfz_mainnet_dtype,
+ * brdfz_mainnet_layers, brdfz_mainnet_layer; evaluate it with brdfz_residual_eval*).
+ * BRDFZ_NOT_FOUND (*out = NULL) for a latent without one; BRDFZ_BAD_ARGUMENT for another kind. */
+brdfz_result brdfz_get_residual(const brdfz_archive *archive, size_t index, const brdfz_mainnet **out,
+                                brdfz_error *error);
+
+/* A latent's residual network r (spec section 7.1): the network of section 10 without the ReLU
+ * after its last layer, r[3k..3k+2] = r_c(x) for the features x of direction pair k (the same
+ * features as brdfz_mainnet_eval: trig-free from wi, wo) or of the angles (as
+ * brdfz_mainnet_eval_angles). Mapped units, may be negative: a renderer adds r to its decoder's
+ * mapped output y before the inverse value mapping. Computed below the horizon too (f_r is 0
+ * there whatever r is). Float32 throughout. Thread-safe. */
+brdfz_result brdfz_residual_eval(const brdfz_mainnet *residual, const float *wi, const float *wo, size_t n,
+                                 float *r, brdfz_error *error);
+brdfz_result brdfz_residual_eval_angles(const brdfz_mainnet *residual, const double *angles, size_t n,
+                                        float *r, brdfz_error *error);
 
 #ifdef __cplusplus
 }

@@ -242,6 +242,24 @@ brdfz_result brdfz_get_latent(const brdfz_archive *arc, size_t index, brdfz_late
     return bz_ok(error);
 }
 
+brdfz_result brdfz_get_residual(const brdfz_archive *arc, size_t index, const brdfz_mainnet **out, brdfz_error *error)
+{
+    const bz_entry *e = NULL;
+    brdfz_result r = entry_at(arc, index, &e, error);
+    if (r != BRDFZ_OK)
+        return r;
+    if (e->kind != BRDFZ_KIND_LATENT)
+        return wrong_kind(e, index, "latent", error);
+    if (!out)
+        return FAIL(BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_get_residual: NULL argument");
+    if (!(e->latent.correction_kind & BRDFZ_CORRECTION_RESIDUAL)) {
+        *out = NULL;
+        return FAIL(BRDFZ_NOT_FOUND, (int32_t)index, -1, "entry #%zu '%s' has no residual network", index, e->name);
+    }
+    *out = &e->net;
+    return bz_ok(error);
+}
+
 brdfz_result brdfz_get_model(const brdfz_archive *arc, size_t index, const uint8_t **bytes, size_t *size,
                              uint8_t sha256[32], brdfz_error *error)
 {
@@ -272,6 +290,11 @@ brdfz_result brdfz_get_mainnet(const brdfz_archive *arc, size_t index, const brd
         return FAIL(BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_get_mainnet: NULL argument");
     *out = &e->net;
     return bz_ok(error);
+}
+
+int brdfz_mainnet_is_residual(const brdfz_mainnet *net)
+{
+    return net ? net->residual : 0;
 }
 
 brdfz_dtype brdfz_mainnet_dtype(const brdfz_mainnet *net)

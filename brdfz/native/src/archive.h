@@ -28,13 +28,13 @@ typedef struct bz_entry {
     size_t json_slot;
     bz_frame meta_frame, body_frame;
     int has_body_frame;
-    uint64_t payload_size; /* mainnet: the S of spec section 7.2 */
+    uint64_t payload_size; /* mainnet, a latent's residual: the S of spec section 7.2 */
     /* contents */
     char *metadata;
     size_t metadata_len;
     brdfz_latent latent;
     char *latent_model_name; /* 1.x: the name in the body (owned) */
-    brdfz_mainnet net;
+    brdfz_mainnet net;       /* a mainnet entry's network, or a latent entry's residual network */
     uint8_t *model;
     size_t model_size;
     uint8_t sha256[32];
@@ -66,6 +66,10 @@ brdfz_result bz_decode_v1(brdfz_archive *arc, const uint8_t *data, size_t size, 
 /* Pass 1 of an entry's kind (spec 13.3 step 8.9 / appendix A step 6.9). `models` is the 2.0 model
  * count (latent bodies of 1.x are checked by the 1.x reader). */
 brdfz_result bz_plan_body(brdfz_archive *arc, bz_entry *e, int32_t index, brdfz_error *error);
+/* Pass 1 of a mainNet's fields at `fields` (filling `size` bytes: the payload frame ends them), a
+ * kind-2 body or a latent's residual (residual = 1): into e->net, e->body_frame. */
+brdfz_result bz_plan_net(brdfz_archive *arc, bz_entry *e, int32_t index, const uint8_t *fields, size_t size,
+                         int residual, brdfz_error *error);
 /* The end of the entry records: no trailing bytes, and the frames' declared sizes within the limit. */
 brdfz_result bz_plan_end(const brdfz_archive *arc, size_t pos, size_t n, brdfz_error *error);
 /* Validates a name (rules of 5.2, unique among entries[0..index)), copies it into e. */

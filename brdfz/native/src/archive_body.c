@@ -37,23 +37,30 @@ brdfz_result bz_take_name(brdfz_archive *arc, bz_entry *e, int32_t index, const 
     return BRDFZ_OK;
 }
 
+brdfz_result bz_plan_net(brdfz_archive *arc, bz_entry *e, int32_t index, const uint8_t *fields, size_t size,
+                         int residual, brdfz_error *error)
+{
+    size_t head;
+    brdfz_result r = bz_mainnet_plan(fields, size, arc->major, residual, &e->net, &head, &e->payload_size, error,
+                                     index, e->where);
+    if (r != BRDFZ_OK)
+        return r;
+    r = bz_frame_header(fields + head, size - head, residual ? "residual payload" : "mainnet payload", BZ_MAX_PAYLOAD,
+                        (int64_t)e->payload_size, &e->body_frame, error, index, e->where);
+    if (r != BRDFZ_OK)
+        return r;
+    e->has_body_frame = 1;
+    return BRDFZ_OK;
+}
+
 brdfz_result bz_plan_body(brdfz_archive *arc, bz_entry *e, int32_t index, brdfz_error *error)
 {
     const uint8_t *body = e->body;
     size_t size = e->body_size;
     brdfz_result r;
     if (e->kind_code == BRDFZ_KIND_MAINNET) {
-        size_t head;
         e->kind = BRDFZ_KIND_MAINNET;
-        r = bz_mainnet_plan(body, size, arc->major, &e->net, &head, &e->payload_size, error, index, e->where);
-        if (r != BRDFZ_OK)
-            return r;
-        r = bz_frame_header(body + head, size - head, "mainnet payload", BZ_MAX_PAYLOAD, (int64_t)e->payload_size,
-                            &e->body_frame, error, index, e->where);
-        if (r != BRDFZ_OK)
-            return r;
-        e->has_body_frame = 1;
-        return BRDFZ_OK;
+        return bz_plan_net(arc, e, index, body, size, 0, error);
     }
     if (e->kind_code == BRDFZ_KIND_MODEL) {
         e->kind = BRDFZ_KIND_MODEL;
@@ -100,7 +107,7 @@ brdfz_result bz_use_body(brdfz_archive *arc, bz_entry *e, int32_t index, uint8_t
     brdfz_result r;
     if (!e->has_body_frame)
         return BRDFZ_OK;
-    if (e->kind == BRDFZ_KIND_MAINNET) {
+    if (e->kind == BRDFZ_KIND_MAINNET || e->kind == BRDFZ_KIND_LATENT) { /* a latent's frame: its residual */
         r = bz_mainnet_load(&arc->alloc, &e->net, out, (size_t)e->body_frame.content_size, error, index, e->where);
         bz_free(&arc->alloc, out);
         return r;

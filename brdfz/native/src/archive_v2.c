@@ -72,21 +72,23 @@ static brdfz_result plan_latent(brdfz_archive *arc, bz_entry *e, int32_t index, 
     if (size > need) {
         int kind;
         uint32_t count, want;
+        size_t end;
         if (size < need + 2)
             return FAIL(BRDFZ_INVALID_FIELD, index, -1,
                         "%s: latent body size mismatch (%zu bytes: a correction block needs at least 2)", e->where, size);
         kind = body[need];
         count = body[need + 1];
-        if (kind < 1 || kind > 3)
+        if (kind < 1 || kind > 7)
             return FAIL(BRDFZ_INVALID_FIELD, index, -1, "%s: unknown latent correction kind %d (cannot decode the entry)",
                         e->where, kind);
-        want = kind == 2 ? 0 : 6;
+        want = (kind & BRDFZ_CORRECTION_GAIN_OFFSET) ? 6 : 0;
         if (count != want)
             return FAIL(BRDFZ_INVALID_FIELD, index, -1, "%s: latent correction kind %d has %u values, it needs %u",
                         e->where, kind, count, want);
-        if (size != need + 2 + 2 * count)
+        end = need + 2 + 2 * (size_t)count;
+        if (size < end || (size != end && !(kind & BRDFZ_CORRECTION_RESIDUAL)))
             return FAIL(BRDFZ_INVALID_FIELD, index, -1, "%s: latent body size mismatch (%zu bytes, fields need %zu)",
-                        e->where, size, need + 2 + 2 * (size_t)count);
+                        e->where, size, end);
         for (i = 0; i < count; i++) {
             z->correction[i] = bz_f16(body + need + 2 + 2 * i);
             if (!bz_is_finite(z->correction[i]))
@@ -95,6 +97,12 @@ static brdfz_result plan_latent(brdfz_archive *arc, bz_entry *e, int32_t index, 
         }
         z->correction_kind = kind;
         z->correction_count = count;
+        /* the residual network: a kind-2 body's fields, to the end of the body */
+        if (kind & BRDFZ_CORRECTION_RESIDUAL) {
+            r = bz_plan_net(arc, e, index, body + end, size - end, 1, error);
+            if (r != BRDFZ_OK)
+                return r;
+        }
     }
     memcpy(z->model_id, arc->models[model].id, 16);
     z->model_name = arc->models[model].name;

@@ -106,6 +106,7 @@ brdfz_result bz_compact_metadata(const bz_alloc *a, const uint8_t *items, size_t
 /* ---- mainnet */
 struct brdfz_mainnet {
     brdfz_dtype dtype;
+    int residual;            /* a latent's residual network: no ReLU after the last layer, its output is r */
     uint32_t layers;
     uint16_t widths[BZ_MAX_LAYERS + 1];
     uint32_t max_width;
@@ -116,10 +117,14 @@ struct brdfz_mainnet {
 };
 
 /* Body fields before the payload frame (pass 1): arch, dtype, widths, parameter count, the size
- * S the payload must have. Returns the byte offset of the frame in *head. */
-brdfz_result bz_mainnet_plan(const uint8_t *body, size_t size, int major, brdfz_mainnet *net,
+ * S the payload must have. Returns the byte offset of the frame in *head. The same fields make a
+ * kind-2 body (residual = 0) and a latent's residual network (residual = 1: the messages name the
+ * "residual", and net->residual is set). */
+brdfz_result bz_mainnet_plan(const uint8_t *body, size_t size, int major, int residual, brdfz_mainnet *net,
                              size_t *head, uint64_t *payload_size, brdfz_error *error, int32_t entry,
                              const char *where);
+/* The name of a net's fields in messages: "mainnet" or "residual". */
+static inline const char *bz_net_what(const brdfz_mainnet *net) { return net->residual ? "residual" : "mainnet"; }
 /* Dequantize a validated-size payload into net (allocated with `a`); invalid_field on -128,
  * a negative or non-finite scale, a non-finite value. */
 brdfz_result bz_mainnet_load(const bz_alloc *a, brdfz_mainnet *net, const uint8_t *payload, size_t size,

@@ -2,6 +2,7 @@
  * blocks of BZ_BLOCK, each activation stored point-minor (a[i][p]), so every inner loop runs over
  * the points of a block with one weight broadcast: contiguous, branch-free, and vectorized by the
  * compiler for whatever SIMD the user's CFLAGS allow (-O3 -march=native, or portable by default). */
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -19,9 +20,10 @@ typedef struct scratch {
     float *a, *b;
 } scratch;
 
-/* out[j][p] = relu(b[j] + sum_i W[i][j] in[i][p]), four outputs at a time to reuse each input load */
-static void dense_relu(const float *restrict W, const float *restrict bias, uint32_t nin, uint32_t nout,
-                       const float *restrict in, float *restrict out)
+/* out[j][p] = max(b[j] + sum_i W[i][j] in[i][p], lo), four outputs at a time to reuse each input load:
+ * lo = 0 is the ReLU, lo = -FLT_MAX the identity on finite sums (the last layer of a residual network) */
+static void dense(const float *restrict W, const float *restrict bias, uint32_t nin, uint32_t nout,
+                  const float *restrict in, float *restrict out, float lo)
 {
     uint32_t i, j = 0;
     int p;
@@ -44,10 +46,10 @@ static void dense_relu(const float *restrict W, const float *restrict bias, uint
             }
         }
         for (p = 0; p < BZ_BLOCK; p++) {
-            out[(size_t)j * BZ_BLOCK + p] = acc0[p] > 0.0f ? acc0[p] : 0.0f;
-            out[(size_t)(j + 1) * BZ_BLOCK + p] = acc1[p] > 0.0f ? acc1[p] : 0.0f;
-            out[(size_t)(j + 2) * BZ_BLOCK + p] = acc2[p] > 0.0f ? acc2[p] : 0.0f;
-            out[(size_t)(j + 3) * BZ_BLOCK + p] = acc3[p] > 0.0f ? acc3[p] : 0.0f;
+            out[(size_t)j * BZ_BLOCK + p] = acc0[p] > lo ? acc0[p] : lo;
+            out[(size_t)(j + 1) * BZ_BLOCK + p] = acc1[p] > lo ? acc1[p] : lo;
+            out[(size_t)(j + 2) * BZ_BLOCK + p] = acc2[p] > lo ? acc2[p] : lo;
+            out[(size_t)(j + 3) * BZ_BLOCK + p] = acc3[p] > lo ? acc3[p] : lo;
         }
     }
     for (; j < nout; j++) {
@@ -61,20 +63,32 @@ static void dense_relu(const float *restrict W, const float *restrict bias, uint
                 acc[p] += w * x[p];
         }
         for (p = 0; p < BZ_BLOCK; p++)
-            out[(size_t)j * BZ_BLOCK + p] = acc[p] > 0.0f ? acc[p] : 0.0f;
+            out[(size_t)j * BZ_BLOCK + p] = acc[p] > lo ? acc[p] : lo;
     }
 }
 
-/* The network on the features x[4][BZ_BLOCK] (in s->a); y[3][BZ_BLOCK] is returned. */
+/* The network on the features x[4][BZ_BLOCK] (in s->a); y[3][BZ_BLOCK] is returned (a residual
+ * network's r: no ReLU after its last layer). */
 static const float *network(const brdfz_mainnet *net, scratch *s)
 {
     float *in = s->a, *out = s->b, *t;
     uint32_t l;
     for (l = 0; l < net->layers; l++) {
-        dense_relu(net->W[l], net->b[l], net->widths[l], net->widths[l + 1], in, out);
+        float lo = net->residual && l + 1 == net->layers ? -FLT_MAX : 0.0f;
+        dense(net->W[l], net->b[l], net->widths[l], net->widths[l + 1], in, out, lo);
         t = in, in = out, out = t;
     }
     return in;
+}
+
+/* A residual's r for the first `count` points of a block, interleaved, below the horizon too. */
+static void interleave(const float *y, size_t count, float *r)
+{
+    size_t p;
+    int c;
+    for (p = 0; p < count; p++)
+        for (c = 0; c < 3; c++)
+            r[3 * p + c] = y[c * BZ_BLOCK + p];
 }
 
 /* f_r = expm1^4(0.15 y) for the first `count` points of a block, 0 where mask[p] is 0. The whole
@@ -223,23 +237,42 @@ static void from_bins(const void *src, size_t start, size_t count, float *x, uns
     point_by_point(bin_point, src, start, count, x, mask);
 }
 
-static brdfz_result run(const brdfz_mainnet *net, features_fn features, const void *src, size_t n, float *rgb,
-                        brdfz_error *error)
+/* BRDFZ_OK if net is the kind of network `fn` evaluates (residual: a latent's residual). */
+static brdfz_result check_net(const brdfz_mainnet *net, int residual, const char *fn, brdfz_error *error)
+{
+    if (!net)
+        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "%s: NULL argument", fn);
+    if (net->residual != residual)
+        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "%s: %s", fn,
+                       residual ? "not a residual network (a mainnet entry's: use brdfz_mainnet_eval)"
+                                : "a latent's residual network (use brdfz_residual_eval)");
+    return BRDFZ_OK;
+}
+
+/* f_r (a mainnet) or r (a residual: residual = 1) at n points of src. */
+static brdfz_result run(const brdfz_mainnet *net, int residual, features_fn features, const void *src, size_t n,
+                        float *rgb, brdfz_error *error)
 {
     float stack[2 * STACK_WIDTH * BZ_BLOCK];
     unsigned char mask[BZ_BLOCK];
     scratch s = {NULL, NULL};
     size_t start;
-    brdfz_result r;
-    if (!net || (n && (!src || !rgb)))
-        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_eval: NULL argument");
+    const char *fn = residual ? "brdfz_residual_eval" : "brdfz_mainnet_eval";
+    brdfz_result r = check_net(net, residual, fn, error);
+    if (r != BRDFZ_OK)
+        return r;
+    if (n && (!src || !rgb))
+        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "%s: NULL argument", fn);
     r = scratch_open(net, stack, &s, error);
     if (r != BRDFZ_OK)
         return r;
     for (start = 0; start < n; start += BZ_BLOCK) {
         size_t count = n - start < BZ_BLOCK ? n - start : BZ_BLOCK;
         features(src, start, count, s.a, mask);
-        unmap(network(net, &s), mask, count, rgb + 3 * start);
+        if (residual)
+            interleave(network(net, &s), count, rgb + 3 * start);
+        else
+            unmap(network(net, &s), mask, count, rgb + 3 * start);
     }
     scratch_close(net, stack, &s);
     return bz_ok(error);
@@ -252,13 +285,29 @@ brdfz_result brdfz_mainnet_eval(const brdfz_mainnet *net, const float *wi, const
     dirs[0] = wi, dirs[1] = wo;
     if (n && (!wi || !wo))
         return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_eval: NULL direction array");
-    return run(net, from_dirs, dirs, n, rgb, error);
+    return run(net, 0, from_dirs, dirs, n, rgb, error);
 }
 
 brdfz_result brdfz_mainnet_eval_angles(const brdfz_mainnet *net, const double *angles, size_t n,
                                        float *rgb, brdfz_error *error)
 {
-    return run(net, from_angles, angles, n, rgb, error);
+    return run(net, 0, from_angles, angles, n, rgb, error);
+}
+
+brdfz_result brdfz_residual_eval(const brdfz_mainnet *residual, const float *wi, const float *wo, size_t n,
+                                 float *r, brdfz_error *error)
+{
+    const float *dirs[2];
+    dirs[0] = wi, dirs[1] = wo;
+    if (n && (!wi || !wo))
+        return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_residual_eval: NULL direction array");
+    return run(residual, 1, from_dirs, dirs, n, r, error);
+}
+
+brdfz_result brdfz_residual_eval_angles(const brdfz_mainnet *residual, const double *angles, size_t n,
+                                        float *r, brdfz_error *error)
+{
+    return run(residual, 1, from_angles, angles, n, r, error);
 }
 
 brdfz_result brdfz_mainnet_eval_bins(const brdfz_mainnet *net, const uint32_t *bins, size_t n,
@@ -269,7 +318,7 @@ brdfz_result brdfz_mainnet_eval_bins(const brdfz_mainnet *net, const uint32_t *b
         if (bins[k] >= BRDFZ_MERL_BINS)
             return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_eval_bins: bin %lu is not below %d",
                            (unsigned long)bins[k], BRDFZ_MERL_BINS);
-    return run(net, from_bins, bins, n, rgb, error);
+    return run(net, 0, from_bins, bins, n, rgb, error);
 }
 
 void brdfz_merl_bin_angles(uint32_t bin, double angles[3])
@@ -292,7 +341,10 @@ brdfz_result brdfz_mainnet_merl_table(const brdfz_mainnet *net, float *rgb, brdf
     size_t fill = 0, p;
     scratch s = {NULL, NULL};
     brdfz_result r;
-    if (!net || !rgb)
+    r = check_net(net, 0, "brdfz_mainnet_merl_table", error);
+    if (r != BRDFZ_OK)
+        return r;
+    if (!rgb)
         return bz_fail(error, BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_mainnet_merl_table: NULL argument");
     for (bin = 0; bin < BRDFZ_MERL_PD; bin++) {
         double a[3];

@@ -38,27 +38,30 @@ static uint64_t tensor_bytes(enum tensor_kind kind, uint64_t count, uint64_t col
     return 0;
 }
 
-brdfz_result bz_mainnet_plan(const uint8_t *body, size_t size, int major, brdfz_mainnet *net,
+brdfz_result bz_mainnet_plan(const uint8_t *body, size_t size, int major, int residual, brdfz_mainnet *net,
                              size_t *head, uint64_t *payload_size, brdfz_error *error, int32_t entry,
                              const char *where)
 {
     uint32_t L, l;
     uint64_t params = 0, bytes = 0;
     int code;
+    const char *what;
     memset(net, 0, sizeof *net);
+    net->residual = residual;
+    what = bz_net_what(net);
     if (size < 3)
-        return MSG(BRDFZ_INVALID_FIELD, "%s: mainnet body size mismatch (%zu bytes)", where, size);
+        return MSG(BRDFZ_INVALID_FIELD, "%s: %s body size mismatch (%zu bytes)", where, what, size);
     if (body[0] != 1)
-        return MSG(BRDFZ_INVALID_FIELD, "%s: unsupported mainnet architecture %d", where, body[0]);
+        return MSG(BRDFZ_INVALID_FIELD, "%s: unsupported %s architecture %d", where, what, body[0]);
     code = body[1];
     if (code < 1 || code > 5 || (major == 1 && code > 3))
-        return MSG(BRDFZ_INVALID_FIELD, "%s: unknown mainnet dtype code %d", where, code);
+        return MSG(BRDFZ_INVALID_FIELD, "%s: unknown %s dtype code %d", where, what, code);
     L = body[2];
     if (L < 1 || L > BZ_MAX_LAYERS)
-        return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet layer count %u (1 to %u)", where, L, BZ_MAX_LAYERS);
+        return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s layer count %u (1 to %u)", where, what, L, BZ_MAX_LAYERS);
     *head = 3 + 2 * (size_t)(L + 1);
     if (size < *head)
-        return MSG(BRDFZ_INVALID_FIELD, "%s: mainnet body size mismatch (%zu bytes, widths need %zu)", where, size, *head);
+        return MSG(BRDFZ_INVALID_FIELD, "%s: %s body size mismatch (%zu bytes, widths need %zu)", where, what, size, *head);
     net->dtype = (brdfz_dtype)code;
     net->layers = L;
     for (l = 0; l <= L; l++) {
@@ -67,14 +70,14 @@ brdfz_result bz_mainnet_plan(const uint8_t *body, size_t size, int major, brdfz_
             net->max_width = net->widths[l];
     }
     if (net->widths[0] != 4 || net->widths[L] != 3)
-        return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet widths: they must start with 4 and end with 3", where);
+        return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s widths: they must start with 4 and end with 3", where, what);
     for (l = 0; l <= L; l++)
         if (net->widths[l] < 1 || net->widths[l] > BZ_MAX_WIDTH)
-            return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet widths: layer widths must be 1 to %u", where, BZ_MAX_WIDTH);
+            return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s widths: layer widths must be 1 to %u", where, what, BZ_MAX_WIDTH);
     for (l = 0; l < L; l++)
         params += (uint64_t)net->widths[l] * net->widths[l + 1] + net->widths[l + 1];
     if (params > BZ_MAX_PARAMS)
-        return MSG(BRDFZ_LIMIT, "%s: invalid mainnet widths: mainNet has %llu parameters, the limit is %u", where,
+        return MSG(BRDFZ_LIMIT, "%s: invalid %s widths: mainNet has %llu parameters, the limit is %u", where, what,
                    (unsigned long long)params, BZ_MAX_PARAMS);
     if (net->dtype == BRDFZ_DTYPE_INT8) {
         bytes = params + 8 * (uint64_t)L;
@@ -91,7 +94,8 @@ brdfz_result bz_mainnet_plan(const uint8_t *body, size_t size, int major, brdfz_
 
 /* One tensor of `count` values (cols columns for per-column scales) from p, into dst. */
 static brdfz_result read_tensor(enum tensor_kind kind, const uint8_t **p, uint64_t count, uint64_t cols,
-                                float *dst, const char *label, brdfz_error *error, int32_t entry, const char *where)
+                                float *dst, const char *label, const char *what, brdfz_error *error, int32_t entry,
+                                const char *where)
 {
     uint64_t i;
     const uint8_t *s = *p;
@@ -99,7 +103,7 @@ static brdfz_result read_tensor(enum tensor_kind kind, const uint8_t **p, uint64
         for (i = 0; i < count; i++) {
             float v = kind == T_F32 ? bz_f32(s + 4 * i) : bz_f16(s + 2 * i);
             if (!bz_is_finite(v))
-                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet weights: a %s %s is NaN or infinite", where,
+                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s weights: a %s %s is NaN or infinite", where, what,
                            kind == T_F32 ? "float32" : "float16", label);
             dst[i] = v;
         }
@@ -112,14 +116,14 @@ static brdfz_result read_tensor(enum tensor_kind kind, const uint8_t **p, uint64
         for (i = 0; i < n_scales; i++) {
             scales[i] = bz_f16(s + 2 * i);
             if (!bz_is_finite(scales[i]))
-                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet weights: an int8 scale is NaN or infinite", where);
+                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s weights: an int8 scale is NaN or infinite", where, what);
             if (s[2 * i + 1] & 0x80)
-                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet weights: an int8 scale is negative", where);
+                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s weights: an int8 scale is negative", where, what);
         }
         q = (const int8_t *)(s + 2 * n_scales);
         for (i = 0; i < count; i++) {
             if (q[i] == -128)
-                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet weights: int8 value -128 is reserved", where);
+                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s weights: int8 value -128 is reserved", where, what);
             dst[i] = scales[i % n_scales] * (float)q[i];
         }
         *p = s + 2 * n_scales + count;
@@ -133,13 +137,14 @@ brdfz_result bz_mainnet_load(const bz_alloc *a, brdfz_mainnet *net, const uint8_
     uint32_t L = net->layers, l;
     uint64_t params = 0, at = 0;
     const uint8_t *p = payload;
+    const char *what = bz_net_what(net);
     brdfz_result r;
     (void)size; /* the frame header check made it exactly the size bz_mainnet_plan computed */
     for (l = 0; l < L; l++)
         params += (uint64_t)net->widths[l] * net->widths[l + 1] + net->widths[l + 1];
     net->storage = (float *)bz_calloc(a, (size_t)params, sizeof(float));
     if (!net->storage)
-        return MSG(BRDFZ_OUT_OF_MEMORY, "%s: out of memory for the mainnet weights", where);
+        return MSG(BRDFZ_OUT_OF_MEMORY, "%s: out of memory for the %s weights", where, what);
     net->alloc = a;
     for (l = 0; l < L; l++) {
         uint64_t in = net->widths[l], out = net->widths[l + 1];
@@ -155,17 +160,17 @@ brdfz_result bz_mainnet_load(const bz_alloc *a, brdfz_mainnet *net, const uint8_
         for (t = 0; t < 2 * L; t++) {
             float s = bz_f32(payload + 4 * t);
             if (!bz_is_finite(s))
-                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet weights: an int8 scale is NaN or infinite", where);
+                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s weights: an int8 scale is NaN or infinite", where, what);
         }
         for (t = 0; t < 2 * L; t++)
             if (payload[4 * t + 3] & 0x80)
-                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet weights: an int8 scale is negative", where);
+                return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s weights: an int8 scale is negative", where, what);
         for (t = 0; t < 2 * L; t++) {
             float s = bz_f32(payload + 4 * t), *dst = (t & 1) ? net->b[t / 2] : net->W[t / 2];
             uint64_t n = (t & 1) ? net->widths[t / 2 + 1] : (uint64_t)net->widths[t / 2] * net->widths[t / 2 + 1], i;
             for (i = 0; i < n; i++) {
                 if (q[i] == -128)
-                    return MSG(BRDFZ_INVALID_FIELD, "%s: invalid mainnet weights: int8 value -128 is reserved", where);
+                    return MSG(BRDFZ_INVALID_FIELD, "%s: invalid %s weights: int8 value -128 is reserved", where, what);
                 dst[i] = s * (float)q[i];
             }
             q += n;
@@ -174,10 +179,10 @@ brdfz_result bz_mainnet_load(const bz_alloc *a, brdfz_mainnet *net, const uint8_
     }
     for (l = 0; l < L; l++) {
         uint64_t in = net->widths[l], out = net->widths[l + 1];
-        r = read_tensor(tensor_kind(net->dtype, l, L, 0), &p, in * out, out, net->W[l], "weight", error, entry, where);
+        r = read_tensor(tensor_kind(net->dtype, l, L, 0), &p, in * out, out, net->W[l], "weight", what, error, entry, where);
         if (r != BRDFZ_OK)
             return r;
-        r = read_tensor(tensor_kind(net->dtype, l, L, 1), &p, out, 1, net->b[l], "bias", error, entry, where);
+        r = read_tensor(tensor_kind(net->dtype, l, L, 1), &p, out, 1, net->b[l], "bias", what, error, entry, where);
         if (r != BRDFZ_OK)
             return r;
     }

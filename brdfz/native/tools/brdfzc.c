@@ -68,6 +68,40 @@ static void floats(const float *v, size_t n)
     putchar(']');
 }
 
+/* "dtype", "widths" and "layers" of a mainnet or a latent's residual network */
+static void net_json(const brdfz_mainnet *net)
+{
+    const uint16_t *w;
+    uint32_t L = brdfz_mainnet_layers(net, &w), l;
+    printf("\"dtype\":\"%s\",\"widths\":[", dtype_name(brdfz_mainnet_dtype(net)));
+    for (l = 0; l <= L; l++)
+        printf("%s%u", l ? "," : "", w[l]);
+    printf("],\"layers\":[");
+    for (l = 0; l < L; l++) {
+        const float *W, *b;
+        uint32_t r;
+        brdfz_mainnet_layer(net, l, &W, &b, NULL);
+        printf("%s{\"W\":[", l ? "," : "");
+        for (r = 0; r < w[l]; r++) {
+            printf("%s", r ? "," : "");
+            floats(W + (size_t)r * w[l + 1], w[l + 1]);
+        }
+        printf("],\"b\":");
+        floats(b, w[l + 1]);
+        putchar('}');
+    }
+    putchar(']');
+}
+
+static void net_text(const brdfz_mainnet *net)
+{
+    const uint16_t *w;
+    uint32_t L = brdfz_mainnet_layers(net, &w), l;
+    printf("%s ", dtype_name(brdfz_mainnet_dtype(net)));
+    for (l = 0; l <= L; l++)
+        printf("%s%u", l ? "-" : "", w[l]);
+}
+
 static int info_json(const brdfz_archive *arc, const char *path)
 {
     size_t i, n = brdfz_entry_count(arc);
@@ -99,37 +133,27 @@ static int info_json(const brdfz_archive *arc, const char *path)
             }
             printf(",\"model_name\":");
             json_string(z.model_name);
-            printf(",\"model_entry\":%lld", (long long)z.model_entry);
-            if (z.correction_kind) {
-                printf(",\"correction\":{\"kind\":%d,\"values\":", z.correction_kind);
+            printf(",\"model_entry\":%lld,\"correction_kind\":%d", (long long)z.model_entry, z.correction_kind);
+            /* as brdfz's reader: the correction (kind 1-3) apart from the residual network (bit 2) */
+            if (z.correction_kind & (BRDFZ_CORRECTION_GAIN_OFFSET | BRDFZ_CORRECTION_MEAN_COS)) {
+                printf(",\"correction\":{\"kind\":%d,\"values\":", z.correction_kind & ~BRDFZ_CORRECTION_RESIDUAL);
                 floats(z.correction, z.correction_count);
+                putchar('}');
+            }
+            if (z.correction_kind & BRDFZ_CORRECTION_RESIDUAL) {
+                const brdfz_mainnet *res;
+                if (brdfz_get_residual(arc, i, &res, &err) != BRDFZ_OK)
+                    return fail(path, &err);
+                printf(",\"residual\":{");
+                net_json(res);
                 putchar('}');
             }
         } else if (info.kind == BRDFZ_KIND_MAINNET) {
             const brdfz_mainnet *net;
-            const uint16_t *w;
-            uint32_t L, l;
             if (brdfz_get_mainnet(arc, i, &net, &err) != BRDFZ_OK)
                 return fail(path, &err);
-            L = brdfz_mainnet_layers(net, &w);
-            printf(",\"dtype\":\"%s\",\"widths\":[", dtype_name(brdfz_mainnet_dtype(net)));
-            for (l = 0; l <= L; l++)
-                printf("%s%u", l ? "," : "", w[l]);
-            printf("],\"layers\":[");
-            for (l = 0; l < L; l++) {
-                const float *W, *b;
-                uint32_t r;
-                brdfz_mainnet_layer(net, l, &W, &b, NULL);
-                printf("%s{\"W\":[", l ? "," : "");
-                for (r = 0; r < w[l]; r++) {
-                    printf("%s", r ? "," : "");
-                    floats(W + (size_t)r * w[l + 1], w[l + 1]);
-                }
-                printf("],\"b\":");
-                floats(b, w[l + 1]);
-                putchar('}');
-            }
-            putchar(']');
+            putchar(',');
+            net_json(net);
         } else if (info.kind == BRDFZ_KIND_MODEL) {
             const uint8_t *bytes;
             size_t size;
@@ -161,17 +185,20 @@ static int info(const brdfz_archive *arc, const char *path)
         printf("%zu\t%s\t%zu bytes\t%s", i, kind_name(e.kind), e.record_bytes, e.name);
         if (e.kind == BRDFZ_KIND_MAINNET) {
             const brdfz_mainnet *net;
-            const uint16_t *w;
-            uint32_t L, l;
             brdfz_get_mainnet(arc, i, &net, NULL);
-            L = brdfz_mainnet_layers(net, &w);
-            printf("\t%s ", dtype_name(brdfz_mainnet_dtype(net)));
-            for (l = 0; l <= L; l++)
-                printf("%s%u", l ? "-" : "", w[l]);
+            putchar('\t');
+            net_text(net);
         } else if (e.kind == BRDFZ_KIND_LATENT) {
             brdfz_latent z;
+            const brdfz_mainnet *res;
             brdfz_get_latent(arc, i, &z, NULL);
             printf("\td=%u %s", z.dim, z.model_name[0] ? z.model_name : "(unnamed model)");
+            if (z.correction_kind)
+                printf(" correction=%d", z.correction_kind);
+            if (brdfz_get_residual(arc, i, &res, NULL) == BRDFZ_OK) {
+                printf(" residual=");
+                net_text(res);
+            }
         }
         putchar('\n');
     }

@@ -1,5 +1,6 @@
-/* make check: every golden vector of spec/vectors must open, every malformed one must fail with
- * the category its manifest gives; plus the check values of CRC-32 and SHA-256. */
+/* make check: every golden vector of spec/vectors must open (its latents' residual networks read
+ * and evaluate), every malformed one must fail with the category its manifest gives; plus the check
+ * values of CRC-32 and SHA-256. */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -50,6 +51,43 @@ static const char *value_of(const char *p, const char *key, char *out, size_t ca
     return end;
 }
 
+/* A golden file's latent entries: a residual network exactly where Correction_Kind has bit 2,
+ * each one evaluates to finite values. Returns the number of problems (printed). */
+static int check_residuals(const brdfz_archive *arc, const char *file)
+{
+    static const double angles[6] = {0.1, 0.2, 0.3, 1.2, 1.0, 0.0};
+    size_t i;
+    int bad = 0;
+    for (i = 0; i < brdfz_entry_count(arc); i++) {
+        brdfz_latent z;
+        const brdfz_mainnet *res;
+        brdfz_error err;
+        brdfz_result r;
+        float rgb[6];
+        int k;
+        if (brdfz_get_latent(arc, i, &z, NULL) != BRDFZ_OK)
+            continue;
+        r = brdfz_get_residual(arc, i, &res, &err);
+        if (r != (z.correction_kind & BRDFZ_CORRECTION_RESIDUAL ? BRDFZ_OK : BRDFZ_NOT_FOUND)) {
+            printf("FAIL %s: entry %zu: correction kind %d, brdfz_get_residual: %s\n", file, i, z.correction_kind,
+                   brdfz_result_name(r));
+            bad++;
+            continue;
+        }
+        if (r != BRDFZ_OK)
+            continue;
+        r = brdfz_residual_eval_angles(res, angles, 2, rgb, &err);
+        for (k = 0; r == BRDFZ_OK && k < 6; k++)
+            if (!(rgb[k] > -1e30f && rgb[k] < 1e30f))
+                r = BRDFZ_INVALID_FIELD;
+        if (r != BRDFZ_OK) {
+            printf("FAIL %s: entry %zu: residual evaluation: %s\n", file, i, brdfz_result_name(r));
+            bad++;
+        }
+    }
+    return bad;
+}
+
 static int run(const char *dir, const char *manifest_name, int golden)
 {
     char path[4096], file[512], want[64];
@@ -85,6 +123,8 @@ static int run(const char *dir, const char *manifest_name, int golden)
         if (golden && r != BRDFZ_OK) {
             printf("FAIL %s: %s: %s\n", file, brdfz_result_name(r), err.message);
             failures++;
+        } else if (golden) {
+            failures += check_residuals(arc, file);
         } else if (!golden && strcmp(brdfz_result_name(r), want) != 0) {
             printf("FAIL %s: %s, the manifest says %s (%s)\n", file, brdfz_result_name(r), want,
                    r == BRDFZ_OK ? "opened" : err.message);

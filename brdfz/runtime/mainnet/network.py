@@ -68,16 +68,24 @@ def init_layers(widths=DEFAULT_WIDTHS, seed: int = 0, y_mean=None) -> list[tuple
     return layers
 
 
-def mainnet_eval_numpy(layers, x, chunk: int = DECODE_CHUNK) -> np.ndarray:
-    """Reference evaluation in the layers' dtype (float32 normally): (N, 4) -> mapped y (N, 3)."""
+def mainnet_eval_numpy(layers, x, chunk: int = DECODE_CHUNK, last_relu: bool = True) -> np.ndarray:
+    """Reference evaluation in the layers' dtype (float32 normally): (N, 4) -> mapped y (N, 3).
+    ``last_relu=False``: no ReLU after the last layer (a latent entry's residual network)."""
     dt = np.result_type(*(np.asarray(W).dtype for W, _ in layers))
     x = np.asarray(x, dt).reshape(-1, np.shape(layers[0][0])[0])
     out = np.empty((x.shape[0], np.shape(layers[-1][0])[1]), dt)
     for s in range(0, x.shape[0], chunk):
         h = x[s:s + chunk]
-        for W, b in layers:
+        for i, (W, b) in enumerate(layers):
             h = h @ np.asarray(W, dt)
             h += np.asarray(b, dt)
-            np.maximum(h, 0, out=h)
+            if last_relu or i < len(layers) - 1:
+                np.maximum(h, 0, out=h)
         out[s:s + chunk] = h
     return out
+
+
+def residual_eval_numpy(layers, x) -> np.ndarray:
+    """A latent entry's residual network at features x: (N, 4) -> (N, 3) mapped correction, of
+    either sign (spec/FORMAT.md section 7.1: no ReLU after the last layer)."""
+    return mainnet_eval_numpy(layers, x, last_relu=False)
