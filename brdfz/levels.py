@@ -187,19 +187,24 @@ def encode_level(obs, level: Level, runtime, settings, source_file: str = "", na
 
 def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0):
     """(entry, CHECK PSNR) of the latent entry ``latent`` with a residual network of ``level``'s
-    topology and dtype fitted to ``obs``, or of ``latent`` itself when its CHECK renders (with
-    more lights, ``choice_renders``) come out no worse without the residual."""
+    topology and dtype fitted to ``obs`` (``residual_fit``: on the input's table, and for an RGL
+    file also on its samples, side by side), the one whose CHECK renders with more lights
+    (``choice_renders``, as the mainNet levels are chosen) come out best, or ``latent`` itself when
+    no residual renders better than none."""
     from .archive import LatentEntry, MainnetEntry
     from .codec import entry_decoding
-    from .runtime.mainnet.input_fit import check_renders, choice_renders
-    from .runtime.mainnet.residual_fit import decoder_output, fit_residual, latent_fr
+    from .runtime.mainnet.input_fit import check_renders, choice_renders, side_by_side
+    from .runtime.mainnet.residual_fit import decoder_output, fit_residual, latent_fr, residual_targets, sample_targets
 
     correction, mean_cos = entry_decoding(latent)
-    layers = fit_residual(observations_table(obs), runtime, latent.z, correction, mean_cos, level.widths,
-                          steps, seed, level.dtype)
-    if layers is None or not (np.any(layers[-1][0]) or np.any(layers[-1][1])):
-        return latent, float(latent.metadata["errors"]["check_psnr"])  # r = 0: the latent itself
-    choice = choice_renders(obs)
+    args = (runtime, latent.z, correction, mean_cos, seed)
+    fits = [lambda: fit_residual(residual_targets(observations_table(obs), *args), level.widths, steps, seed,
+                                 level.dtype)]
+    if obs.interpolant is not None:
+        fits.append(lambda: fit_residual(sample_targets(obs, *args), level.widths, steps, seed, level.dtype))
+    nets = [n for n in side_by_side(fits) if n is not None and (np.any(n[-1][0]) or np.any(n[-1][1]))]
+    if not nets:  # nothing fitted (zero steps: r = 0 is the latent itself)
+        return latent, float(latent.metadata["errors"]["check_psnr"])
     decoded = {}
 
     def score(renders, residual):
@@ -211,13 +216,15 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
                                         decoded[key]))
         return float(v) if np.isfinite(v) else float("-inf")
 
-    if not score(choice, layers) > score(choice, None):
+    choice = choice_renders(obs)
+    best, net = max((score(choice, n), -i, n) for i, n in enumerate(nets))[0::2]
+    if not best > score(choice, None):
         return latent, float(latent.metadata["errors"]["check_psnr"])
-    check = score(check_renders(obs), layers)
+    check = score(check_renders(obs), net)
     meta = json.loads(json.dumps(latent.metadata))
     meta.setdefault("encoder", {})["level"] = level.name
     meta.setdefault("errors", {})["check_psnr"] = float(f"{check:.4g}")
-    residual = MainnetEntry(latent.name, layers, level.dtype)
+    residual = MainnetEntry(latent.name, net, level.dtype)
     entry = LatentEntry(latent.name, latent.z, latent.model_hash, latent.model_name, meta, dtype=latent.dtype,
                         correction=latent.correction, residual=residual)
     return entry, check

@@ -117,3 +117,32 @@ def test_edit_space_and_render_cache_see_the_residual(runtime):
     if space.traits:  # a trait edit moves the latent; the residual corrects the decoder's output as before
         moved = edit_entry(with_res, space, [(sorted(space.traits)[0], 0.25)])
         assert moved.residual == with_res.residual and not np.array_equal(moved.z, with_res.z)
+
+
+def test_an_rgl_files_samples_fit_targets_its_measured_values(runtime):
+    import os
+
+    import brdfz
+    from brdfz.features import angle_features
+    from brdfz.formats import load_observations
+    from brdfz.runtime.mainnet.residual_fit import sample_targets
+    from brdfz.runtime.model import mean_cos
+
+    obs = load_observations(os.path.join(os.path.dirname(brdfz.__file__), "demo", "aurora_white_rgb.bsdf"))
+    ok = np.all(np.isfinite(obs.rgb), axis=1)
+    th, td, pd, f = obs.theta_h[ok], obs.theta_d[ok], obs.phi_d[ok], obs.rgb[ok]
+    n = int(ok.sum())
+    z = np.zeros(runtime.latent_dim, np.float32)
+    corr = np.array([0.1, 0.0, -0.1, 0.05, 0.0, 0.0], np.float32)
+    x, base, y = sample_targets(obs, runtime, z, corr, True, points=256)
+    assert x.shape == (n + 256, 4) and base.shape == y.shape == (n + 256, 3)
+    np.testing.assert_allclose(x[:n], angle_features(th, td, pd), atol=1e-7)
+    # the target is the sample with the entry's gain divided out and the mean cosine multiplied in,
+    # in the decoder's mapping; the base is the decoder's output plus the offset
+    want = f * np.exp(-corr[:3].astype(np.float64)) * mean_cos(th, td, pd)[:, None]
+    np.testing.assert_allclose(y[:n], runtime.conventions.map_values(want), rtol=1e-5, atol=1e-6)
+    dec = runtime.decode_mapped(runtime.features(th, td, pd), z)
+    np.testing.assert_allclose(base[:n], dec + corr[3:], rtol=1e-6, atol=1e-6)
+    # the interpolation's points are clipped at the largest measured value
+    top = runtime.conventions.map_values(np.max(f, axis=0) * np.exp(-corr[:3].astype(np.float64)))
+    assert np.all(y[n:] <= top[None] + 1e-5)

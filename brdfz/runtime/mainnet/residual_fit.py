@@ -3,13 +3,19 @@ network whose output is added to the decoder's mapped output (spec/FORMAT.md sec
 correction kinds 4-7), fitted so that the latent entry renders closer to its input.
 
 The latent's decoder stays fixed: the fit only needs its mapped output at the fitting points, so
-one decode of the input's dense table (``input_fit.observations_table``) and ~1,500 Adam steps of a
-4-8-8-3 network take 2-3 s. The points are the ``highlight`` objective's (80% drawn by the linear
-render error a mapped error causes: ``finetune.objective_points``), and the loss is the mapped
-error of what the decoder computes, ``max(y + offset + r(x), 0)`` against the input's mapped value
-with the entry's gain and mean-cosine form divided out. The residual's last layer starts at zero,
-so the fit starts from the latent entry itself; the entry keeps the residual only when its CHECK
-renders (``input_fit.choice_renders``; never a bench environment) come out better than without it.
+one decoder pass over them and ~1,500 Adam steps of a 4-8-8-3 network take 2-3 s. The loss is the
+mapped error of what the decoder computes, ``max(y + offset + r(x), 0)``, against the input's
+mapped value with the entry's gain and mean-cosine form divided out. Fitting sets, as for the
+mainNet levels (``input_fit``):
+
+- ``table``: 65,536 bins of the input as a dense table (``input_fit.observations_table``) drawn by
+  the ``highlight`` objective (80% by the linear render error a mapped error causes there);
+- ``samples``, for an RGL file: its measured samples plus 32,768 points of its interpolation
+  clipped at the largest measured value. The table's bins of an RGL file carry the
+  interpolation's grazing spikes: on vch_golden_yellow_rgb the table fit rendered 13.9 dB below
+  the latent under Uffizi, the samples fit +0.7 dB above it (``levels.with_residual`` chooses).
+
+The residual's last layer starts at zero, so every fit starts from the latent entry itself.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ RESIDUAL_WIDTHS = (4, 8, 8, 3)
 RESIDUAL_DTYPE = "float16"
 RESIDUAL_STEPS = 1500
 RESIDUAL_POINTS = 65536  # bins of the dense table fitted on
+INTERPOLANT_POINTS = 32768  # points of an RGL file's own interpolation beside its samples
 
 
 def residual_loss_and_grads(layers, x, y, base):
@@ -110,14 +117,44 @@ def residual_targets(table, runtime, z, correction, mean_cos_input: bool, seed: 
     return merl_grid_features()[pick], base, np.asarray(y, np.float64)
 
 
-def fit_residual(table, runtime, z, correction, mean_cos_input: bool, widths=RESIDUAL_WIDTHS,
-                 steps: int = RESIDUAL_STEPS, seed: int = 0, dtype: str = RESIDUAL_DTYPE):
-    """The stored (rounded to ``dtype``) layers of a residual network for latent ``z`` with its
-    ``correction`` values (or None), fitted to the dense ``table`` of the input; None when no
-    finite network can be stored."""
+def sample_targets(obs, runtime, z, correction, mean_cos_input: bool, seed: int = 0,
+                   points: int = INTERPOLANT_POINTS):
+    """(features x, base, target y) as :func:`residual_targets`, at an input's measured samples
+    plus ``points`` uniform points of its own interpolation clipped at the largest measured value
+    per channel (an RGL file: the samples are what was measured; its interpolation at the bin
+    centres reaches 1e6-5e7 1/sr at grazing angles where most files' samples peak far lower)."""
+    from ..model import mean_cos
+    from .sampling import uniform_angles
+
+    ok = np.all(np.isfinite(obs.rgb), axis=1)
+    th, td, pd, f = obs.theta_h[ok], obs.theta_d[ok], obs.phi_d[ok], np.asarray(obs.rgb[ok], np.float64)
+    if obs.interpolant is not None and points:
+        t2, d2, p2 = uniform_angles(np.random.default_rng([seed, 4]), points)
+        f2 = np.asarray(obs.interpolant(t2, d2, p2), np.float64).reshape(-1, 3)
+        f2 = np.minimum(f2, np.max(f, axis=0)) if len(f) else f2
+        th, td, pd, f = (np.concatenate(a) for a in ((th, t2), (td, d2), (pd, p2), (f, f2)))
+    good = np.all(np.isfinite(f), axis=1)
+    th, td, pd, f = th[good], td[good], pd[good], np.clip(f[good], 0, None)
+    base = decoder_output(runtime, z, th, td, pd)
+    if correction is not None:
+        c = np.asarray(correction, np.float64)
+        base = base + c[3:]
+        f = f * np.exp(-c[:3])
+    if mean_cos_input:
+        f = f * mean_cos(th, td, pd)[:, None]
+    from ...features import angle_features
+
+    return angle_features(th, td, pd), base, np.asarray(runtime.conventions.map_values(f), np.float64)
+
+
+def fit_residual(targets, widths=RESIDUAL_WIDTHS, steps: int = RESIDUAL_STEPS, seed: int = 0,
+                 dtype: str = RESIDUAL_DTYPE):
+    """The stored (rounded to ``dtype``) layers of a residual network fitted to ``targets`` (x,
+    base, y of :func:`residual_targets` or :func:`sample_targets`); None when no finite network
+    can be stored."""
     from .quantized import stored_or_none
 
-    x, base, y = residual_targets(table, runtime, z, correction, mean_cos_input, seed)
+    x, base, y = targets
     layers = train_residual(initial_residual(tuple(widths), seed), x, y, base, int(steps), seed)
     return stored_or_none(layers, dtype)
 
