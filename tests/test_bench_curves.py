@@ -200,7 +200,7 @@ def test_a_level_costs_the_bytes_of_the_file_brdfz_encode_writes(work, capsys, m
 
 
 def test_size_curve_script_draws_with_the_same_writer(tmp_path):
-    src = os.path.join(REPO, "benchmarks", "results", "2026-12-18e-size-curve.json")
+    src = os.path.join(REPO, "benchmarks", "results", "2026-12-18f-size-curve.json")
     doc = tmp_path / "size-curve.json"
     shutil.copy(src, doc)
     r = subprocess.run([sys.executable, os.path.join(REPO, "benchmarks", "size_curve.py"), "--json", str(doc),
@@ -212,4 +212,4 @@ def test_size_curve_script_draws_with_the_same_writer(tmp_path):
     fams = [ln.get("data-family") for ln in panels[0].findall(f"{SVG}polyline[@class='curve']")]
     assert fams == ["brdfz-level", "pca", "released-latent", "npf", "brdfz-mainnet"]
     legend = " ".join(t.text for t in root.find(f"{SVG}g[@class='legend']").iter(f"{SVG}text"))
-    assert "brdfz encode --level: shared 3." in legend and "none (small, default, large, max)" in legend
+    assert "brdfz encode --level: shared 3." in legend and "(tiny, small); none (default, large, max)" in legend

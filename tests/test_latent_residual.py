@@ -63,8 +63,7 @@ def test_residuals_are_validated_and_not_in_format_1():
     with pytest.raises(InvalidEntryError, match="residual must be None or a MainnetEntry"):
         latent(residual=[(np.zeros((4, 3)), np.zeros(3))])
     with pytest.raises(InvalidEntryError, match="no correction block or residual network"):
-        encode_archive_v1([latent(net(), model_hash=bytes(32)).__class__(
-            "m", Z, bytes(32), "np", None, residual=net())])
+        encode_archive_v1([LatentEntry("m", Z, bytes(32), "np", None, residual=net())])
     # the entry keeps the stored (rounded) weights, under its own name and without metadata
     e = latent(MainnetEntry("other", net().layers, "float16", {"source_format": "x"}))
     assert e.residual.name == "m" and e.residual.metadata == {}

@@ -7,7 +7,7 @@ bench protocol (128 x 128 spheres, 512 lights, default / Grace / Uffizi) and set
 
     python benchmarks/experiments/small_mainnets.py --nbrdf aluminium,gray-plastic \\
         --rgl cardboard_rgb --nets 4-8-8-8-8-3:int8,4-12-12-8-6-3:int8 \\
-        --curve benchmarks/results/2026-12-18e-size-curve.json --json OUT.json
+        --curve benchmarks/results/2026-12-18f-size-curve.json --json OUT.json
 
 Give topologies of the default's depth (four hidden layers): only those start from the resized
 hyperNet; a shallower one starts from random weights (26.7 dB on gray-plastic).

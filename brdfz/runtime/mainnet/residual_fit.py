@@ -123,6 +123,7 @@ def sample_targets(obs, runtime, z, correction, mean_cos_input: bool, seed: int 
     plus ``points`` uniform points of its own interpolation clipped at the largest measured value
     per channel (an RGL file: the samples are what was measured; its interpolation at the bin
     centres reaches 1e6-5e7 1/sr at grazing angles where most files' samples peak far lower)."""
+    from ...features import angle_features
     from ..model import mean_cos
     from .sampling import uniform_angles
 
@@ -142,8 +143,6 @@ def sample_targets(obs, runtime, z, correction, mean_cos_input: bool, seed: int 
         f = f * np.exp(-c[:3])
     if mean_cos_input:
         f = f * mean_cos(th, td, pd)[:, None]
-    from ...features import angle_features
-
     return angle_features(th, td, pd), base, np.asarray(runtime.conventions.map_values(f), np.float64)
 
 
