@@ -145,3 +145,26 @@ def test_an_rgl_files_samples_fit_targets_its_measured_values(runtime):
     # the interpolation's points are clipped at the largest measured value
     top = runtime.conventions.map_values(np.max(f, axis=0) * np.exp(-corr[:3].astype(np.float64)))
     assert np.all(y[n:] <= top[None] + 1e-5)
+
+
+def test_the_renderers_evaluation_sees_the_residual(runtime, monkeypatch):
+    from brdfz.render.material import brdf_from_entry
+
+    monkeypatch.setenv("BRDFZ_RENDER_CACHE", "0")
+    r = np.array([0.25, 0.0, -0.125], np.float32)
+    plain = latent(model_hash=runtime.sha256[:16])
+    with_res = latent(constant(r), model_hash=runtime.sha256[:16])
+    rng = np.random.default_rng(1)
+    wi, wo = rng.normal(size=(64, 3)), rng.normal(size=(64, 3))
+    wi[:, 2], wo[:, 2] = np.abs(wi[:, 2]) + 0.3, np.abs(wo[:, 2]) + 0.3
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    for mode, tol in (("direct", 2e-4), ("table", 0.03)):  # the table: trilinear between bin centres
+        a = brdf_from_entry(plain, latent=mode, runtime=runtime).eval(wi, wo)
+        b = brdf_from_entry(with_res, latent=mode, runtime=runtime).eval(wi, wo)
+        shift = map_values(b) - map_values(a)
+        ok = np.all(map_values(a) > 0.05, axis=1)
+        assert ok.mean() > 0.5
+        np.testing.assert_allclose(np.median(shift[ok], axis=0), r, atol=tol)
+        if mode == "direct":
+            np.testing.assert_allclose(shift[ok], np.broadcast_to(r, shift[ok].shape), atol=tol)
