@@ -43,7 +43,7 @@ class EncodeSettings:
     level: str | None = None
     max_bytes: int | None = None
     target_psnr: float | None = None
-    level_steps: int | None = None  # fine-tuning steps of mainNet levels (None: each level's own)
+    level_steps: int | None = None  # fitting steps of the levels small to max (None: each level's own)
 
     @property
     def iterations(self) -> int:

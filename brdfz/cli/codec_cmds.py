@@ -43,14 +43,14 @@ def _default_output(path: str, new_ext: str) -> str:
 @click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed8", "mixed", "int8", "float32"]), default=DEFAULT_MAINNET_DTYPE,
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1500, show_default=True,
-              help="mainnet and the mainNet levels: Adam steps of each candidate fit (the highlight fit to the "
-                   "input's table; for an RGL file also the mapped fit to its samples; the one whose CHECK "
-                   "renders are best is stored). 0: the hyperNet's network.")
+              help="mainnet and the levels small to max: Adam steps of each candidate fit (the highlight fit to "
+                   "the input's table; for an RGL file also the fit to its samples; the one whose CHECK "
+                   "renders are best is stored). 0: the hyperNet's network (small: the latent alone).")
 @click.option("--level", type=click.Choice(["tiny", "small", "default", "large", "max"]), default=None,
-              help="Size knob (docs/size-knob.md): tiny = the latent entry (~80 B + shared decoder), "
-                   "small / default / large / max = standalone mainNets of about 0.95 / 2.5 / 8.5 / 16 KB "
-                   "fitted with a highlight-keeping objective. Without --level, --max-bytes or --target-psnr: "
-                   "--mode decides (latent by default).")
+              help="Size knob (docs/size-knob.md): tiny = the latent entry (~80 B + shared decoder), small = "
+                   "that entry plus a residual network on its decoder's output (~380 B), default / large / max = "
+                   "standalone mainNets of about 2.5 / 8.5 / 16 KB fitted with a highlight-keeping objective. "
+                   "Without --level, --max-bytes or --target-psnr: --mode decides (latent by default).")
 @click.option("--max-bytes", type=click.IntRange(1), default=None,
               help="The best (largest) level whose one-entry file fits N bytes.")
 @click.option("--target-psnr", type=float, default=None, metavar="DB",
