@@ -256,12 +256,6 @@ def entry_decoding(entry) -> tuple:
     return (np.asarray(values, np.float32) if kind & CORRECTION_GAIN_OFFSET else None), bool(kind & CORRECTION_MEAN_COS)
 
 
-def entry_residual(entry):
-    """The float32 layers of a latent entry's residual network, or None."""
-    res = getattr(entry, "residual", None)
-    return None if res is None else res.layers
-
-
 def _rounded_errors(metadata: dict) -> dict:
     """Error estimates to 4 significant digits: informative, and a few bytes instead of 18 digits.
 
@@ -286,7 +280,7 @@ def decode_entry(entry, archive=None, runtime: NPRuntime | None = None, progress
                 f"but {runtime.name} ({runtime.sha256.hex()[:16]}) is loaded")
         correction, mean_cos_input = entry_decoding(entry)
         return runtime.decode_table(entry.z, name=entry.name, progress=progress, mean_cos_input=mean_cos_input,
-                                    correction=correction, residual=entry_residual(entry))
+                                    correction=correction, residual=entry.residual_layers)
     raise BrdfzError(f"entry {getattr(entry, 'name', '?')!r} is not a decodable BRDF entry")
 
 

@@ -194,7 +194,7 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
     from .archive import LatentEntry, MainnetEntry
     from .codec import entry_decoding
     from .runtime.mainnet.input_fit import check_renders, choice_renders, side_by_side
-    from .runtime.mainnet.residual_fit import decoder_output, fit_residual, latent_fr, residual_targets, sample_targets
+    from .runtime.mainnet.residual_fit import fit_residual, residual_targets, sample_targets
 
     correction, mean_cos = entry_decoding(latent)
     args = (runtime, latent.z, correction, mean_cos, seed)
@@ -205,22 +205,11 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
     nets = [n for n in side_by_side(fits) if n is not None and (np.any(n[-1][0]) or np.any(n[-1][1]))]
     if not nets:  # nothing fitted (zero steps: r = 0 is the latent itself)
         return latent, float(latent.metadata["errors"]["check_psnr"])
-    decoded = {}
-
-    def score(renders, residual):
-        key = id(renders)
-        if key not in decoded:  # the decoder once per set of renders, with and without the residual
-            decoded[key] = decoder_output(runtime, latent.z, *renders.angles)
-        with np.errstate(all="ignore"):
-            v = renders.score(latent_fr(runtime, latent.z, correction, mean_cos, *renders.angles, residual,
-                                        decoded[key]))
-        return float(v) if np.isfinite(v) else float("-inf")
-
-    choice = choice_renders(obs)
-    best, net = max((score(choice, n), -i, n) for i, n in enumerate(nets))[0::2]
-    if not best > score(choice, None):
+    without, *scores = residual_scores(runtime, latent, choice_renders(obs), [None] + nets)
+    best, net = max((v, -i, n) for i, (v, n) in enumerate(zip(scores, nets)))[0::2]
+    if not best > without:
         return latent, float(latent.metadata["errors"]["check_psnr"])
-    check = score(check_renders(obs), net)
+    check = residual_scores(runtime, latent, check_renders(obs), [net])[0]
     meta = json.loads(json.dumps(latent.metadata))
     meta.setdefault("encoder", {})["level"] = level.name
     meta.setdefault("errors", {})["check_psnr"] = float(f"{check:.4g}")
@@ -228,6 +217,27 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
     entry = LatentEntry(latent.name, latent.z, latent.model_hash, latent.model_name, meta, dtype=latent.dtype,
                         correction=latent.correction, residual=residual)
     return entry, check
+
+
+def residual_scores(runtime, latent, renders, nets) -> list[float]:
+    """The CHECK score (``renders``: ``input_fit.check_renders`` or ``choice_renders``) of the latent
+    entry ``latent`` with each residual network of ``nets`` (None: without one), as spec section
+    7.1 decodes it; the decoder is evaluated once for all of them."""
+    from .codec import entry_decoding
+    from .features import angle_features
+    from .runtime.mainnet.network import residual_eval_numpy
+    from .runtime.refine import PointDecoder
+
+    correction, mean_cos = entry_decoding(latent)
+    decoder = PointDecoder(runtime, *renders.angles, mean_cos)
+    y = decoder.mapped(latent.z)
+    x = angle_features(*renders.angles)
+    out = []
+    for net in nets:
+        with np.errstate(all="ignore"):
+            v = renders.score(decoder.fr(y if net is None else y + residual_eval_numpy(net, x), correction))
+        out.append(float(v) if np.isfinite(v) else float("-inf"))
+    return out
 
 
 def encode_at_level(obs, runtime, settings, source_file: str = "", name: str | None = None):

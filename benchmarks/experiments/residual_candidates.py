@@ -29,9 +29,9 @@ def row(name, path):
     from brdfz.bench.runner import Material
     from brdfz.codec import EncodeSettings, decode_entry, entry_decoding
     from brdfz.formats import load_observations
-    from brdfz.levels import encode_level, get_level, observations_table
+    from brdfz.levels import encode_level, get_level, observations_table, residual_scores
     from brdfz.runtime.mainnet.input_fit import choice_renders
-    from brdfz.runtime.mainnet.residual_fit import fit_residual, latent_fr, residual_targets, sample_targets
+    from brdfz.runtime.mainnet.residual_fit import fit_residual, residual_targets, sample_targets
     from brdfz.runtime.model import NPRuntime
 
     rt = NPRuntime()
@@ -51,7 +51,7 @@ def row(name, path):
                         residual=None if net is None else MainnetEntry(name, net, level.dtype))
         out["candidates"][key] = {
             "bench_psnr": [round(float(v), 2) for v in scorer.psnrs(decode_entry(e, runtime=rt))],
-            "choice_check_psnr": round(float(choice.score(latent_fr(rt, latent.z, corr, mc, *choice.angles, net))), 2)}
+            "choice_check_psnr": round(residual_scores(rt, latent, choice, [net])[0], 2)}
     stored, _, _ = encode_level(obs, level, rt, EncodeSettings(level="small"), path, name, latent)
     out["stored"] = "latent" if stored.residual is None else next(
         k for k, n in nets.items() if n is not None and np.array_equal(n[0][0], stored.residual.layers[0][0]))

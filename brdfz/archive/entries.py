@@ -191,6 +191,11 @@ class LatentEntry(_Entry):
                 self._meta_key())
 
     @property
+    def residual_layers(self):
+        """The float32 layers of the residual network (as a reader gets them back), or None."""
+        return None if self.residual is None else self.residual.layers
+
+    @property
     def stored_correction_kind(self) -> int:
         """Correction_Kind as stored: the correction's kind (0 without one), plus 4 with a residual."""
         kind = 0 if self.correction is None else self.correction[0]

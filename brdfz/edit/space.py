@@ -41,12 +41,6 @@ def entry_decoding(entry) -> tuple:
     return decoding(entry)
 
 
-def entry_residual(entry):
-    """The layers of a latent entry's residual network, or None."""
-    res = getattr(entry, "residual", None)
-    return None if res is None else res.layers
-
-
 def residual_at(layers, theta_h, theta_d, phi_d) -> np.ndarray:
     """A residual network's output (N, 3) at Rusinkiewicz angles (spec section 10's features)."""
     from ..features import angle_features
@@ -121,7 +115,7 @@ class LatentSpace:
     def entry_brdf(self, entry):
         """The material of a latent entry of this model, as decoding it gives (its residual too)."""
         correction, mean_cos = entry_decoding(entry)
-        residual = entry_residual(entry)
+        residual = entry.residual_layers
         z = np.asarray(entry.z, np.float32).copy()
         return lambda th, td, pd: self.fr(z, th, td, pd, mean_cos, correction, residual)
 

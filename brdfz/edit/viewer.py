@@ -188,23 +188,23 @@ class DecoderNet(LiveNet):
 
 
 def entry_decoder(entry, archive=None, space=None) -> DecoderNet:
-    from .space import entry_decoding, entry_residual, space_for_entry
+    from .space import entry_decoding, space_for_entry
 
     correction, mean_cos = entry_decoding(entry)
-    return DecoderNet(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, entry_residual(entry))
+    return DecoderNet(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, entry.residual_layers)
 
 
 def entry_view(entry, archive=None, space=None, grid=DECODED_GRID) -> LiveNet:
     """What the page shows for a latent or mainnet entry (the page's model of it, in numpy).
     ``space``: the latent's model (``space_for_entry``), when the caller has it."""
     from ..archive import MainnetEntry
-    from .space import entry_decoding, entry_residual, space_for_entry
+    from .space import entry_decoding, space_for_entry
 
     if isinstance(entry, MainnetEntry):
         return mainnet_net(entry)
     correction, mean_cos = entry_decoding(entry)
     return DecodedGrid(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, grid,
-                       entry_residual(entry))
+                       entry.residual_layers)
 
 
 def mainnet_net(entry) -> LiveNet:

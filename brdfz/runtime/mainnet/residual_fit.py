@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from .finetune import BATCH, LR, _batches, _NumpyAdam, lr_at, merl_bin_measure, objective_points, render_weights
+from ..refine import PointDecoder
 from .threads import SingleThreaded
 
 RESIDUAL_WIDTHS = (4, 8, 8, 3)
@@ -105,7 +106,7 @@ def residual_targets(table, runtime, z, correction, mean_cos_input: bool, seed: 
     valid = np.flatnonzero(ok)
     w = render_weights(th[valid], td[valid], pd[valid], f[valid], merl_bin_measure(th[valid], td[valid]))
     pick = valid[objective_points(valid.size, points, "highlight", w, seed, salt=1)]
-    base = np.asarray(runtime.decode_mapped(runtime.features(th[pick], td[pick], pd[pick]), z), np.float64)
+    base = PointDecoder(runtime, th[pick], td[pick], pd[pick]).mapped(z)
     ft = f[pick]
     if correction is not None:
         c = np.asarray(correction, np.float64)
@@ -136,7 +137,7 @@ def sample_targets(obs, runtime, z, correction, mean_cos_input: bool, seed: int 
         th, td, pd, f = (np.concatenate(a) for a in ((th, t2), (td, d2), (pd, p2), (f, f2)))
     good = np.all(np.isfinite(f), axis=1)
     th, td, pd, f = th[good], td[good], pd[good], np.clip(f[good], 0, None)
-    base = decoder_output(runtime, z, th, td, pd)
+    base = PointDecoder(runtime, th, td, pd).mapped(z)
     if correction is not None:
         c = np.asarray(correction, np.float64)
         base = base + c[3:]
@@ -156,35 +157,3 @@ def fit_residual(targets, widths=RESIDUAL_WIDTHS, steps: int = RESIDUAL_STEPS, s
     x, base, y = targets
     layers = train_residual(initial_residual(tuple(widths), seed), x, y, base, int(steps), seed)
     return stored_or_none(layers, dtype)
-
-
-def latent_fr(runtime, z, correction, mean_cos_input: bool, theta_h, theta_d, phi_d, residual=None,
-              decoded=None) -> np.ndarray:
-    """f_r (N, 3) of a latent entry at any angles, as spec section 7.1 decodes it: the decoder's
-    mapped output (``decoded``, when already evaluated at these angles), plus the residual and the
-    offset, the inverse mapping (negative values as 0), the mean-cosine division and the gain; 0
-    below the horizon."""
-    from ...features import angle_features
-    from ...geometry import cos_terms
-    from .network import residual_eval_numpy
-
-    th, td, pd = (np.asarray(v, np.float64).ravel() for v in (theta_h, theta_d, phi_d))
-    y = decoder_output(runtime, z, th, td, pd) if decoded is None else np.asarray(decoded, np.float64)
-    if residual is not None:
-        y = y + residual_eval_numpy(residual, angle_features(th, td, pd))
-    if correction is not None:
-        y = y + np.asarray(correction, np.float64)[3:]
-    with np.errstate(over="ignore"):
-        f = runtime.conventions.unmap_values(np.clip(y, 0, None))
-    ci, co = cos_terms(th, td, pd)
-    f[(ci <= 0) | (co <= 0)] = 0.0
-    if mean_cos_input:
-        f /= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
-    if correction is not None:
-        f *= np.exp(np.asarray(correction, np.float64)[:3])
-    return f
-
-
-def decoder_output(runtime, z, theta_h, theta_d, phi_d) -> np.ndarray:
-    """The decoder's mapped output (N, 3) for latent z at Rusinkiewicz angles."""
-    return np.asarray(runtime.decode_mapped(runtime.features(theta_h, theta_d, phi_d), z), np.float64)
