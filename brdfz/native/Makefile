@@ -1,14 +1,15 @@
 # libbrdfz: the C reader of .brdfz archives, and brdfzc.
 #
 #   make                       libbrdfz.a and brdfzc in $(BUILD) (default: ./build)
-#   make shared                libbrdfz.so too
+#   make shared                libbrdfz.so too (exports only brdfz.h's BRDFZ_API functions)
 #   make check                 builds, then reads every test vector of spec/vectors
 #   make fuzz                  the fuzz driver, built with ASan and UBSan
 #   make BUILD=/tmp/b CC=clang CFLAGS='-O3 -march=native'    out-of-tree, your compiler and flags
 #   make CFLAGS='-O1 -g -fsanitize=address,undefined' LDFLAGS=-fsanitize=address,undefined
 #
-# CC, CFLAGS, LDFLAGS, LDLIBS are yours; the flags the code needs (C99, the include folder, -fPIC)
-# are added separately. The default CFLAGS build portable code: SIMD comes from your -march.
+# CC, CFLAGS, LDFLAGS, LDLIBS are yours; the flags the code needs (C99, the include folder, -fPIC,
+# hidden visibility) are added separately. The default CFLAGS build portable code: SIMD comes from
+# your -march.
 
 SRC_DIR := $(patsubst %/,%,$(dir $(abspath $(lastword $(MAKEFILE_LIST)))))
 BUILD ?= build
@@ -17,8 +18,9 @@ LDLIBS ?= -lzstd -lm
 VECTORS ?= $(SRC_DIR)/../../spec/vectors
 FUZZ_FLAGS ?= -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
 
-# -fno-math-errno: sqrtf without errno is one instruction, which lets the evaluator's loops vectorize
-REQUIRED := -std=c99 -I$(SRC_DIR)/include -fPIC -fno-math-errno
+# -fno-math-errno: sqrtf without errno is one instruction, which lets the evaluator's loops vectorize.
+# -fvisibility=hidden: libbrdfz.so exports the BRDFZ_API functions of brdfz.h and nothing else.
+REQUIRED := -std=c99 -I$(SRC_DIR)/include -fPIC -fno-math-errno -fvisibility=hidden
 WARN := -Wall -Wextra
 LIB_SRC := $(wildcard $(SRC_DIR)/src/*.c)
 LIB_OBJ := $(patsubst $(SRC_DIR)/src/%.c,$(BUILD)/obj/%.o,$(LIB_SRC))

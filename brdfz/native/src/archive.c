@@ -1,9 +1,10 @@
 /* Opening, closing and reading an archive: the public entry points over the two decoders. */
+#include <errno.h>
 #include <stdio.h>
 #include <string.h>
 #include <zstd.h>
 
-#include "archive.h"
+#include "decode.h"
 
 static const uint8_t MAGIC[8] = {0x9E, 0x42, 0x52, 0x5A, 0x0D, 0x0A, 0x1A, 0x0A};
 
@@ -113,52 +114,111 @@ brdfz_result brdfz_open_memory(const void *data, size_t size, const brdfz_option
     return bz_ok(error);
 }
 
+static brdfz_result read_error(int err, brdfz_error *error)
+{
+#ifdef EISDIR
+    if (err == EISDIR)
+        return FAIL(BRDFZ_IO, -1, -1, "is a directory, not a file");
+#endif
+    (void)err;
+    return FAIL(BRDFZ_IO, -1, -1, "cannot read the file");
+}
+
+/* Reads all of f into a buffer allocated with `a`, at most BZ_MAX_FILE_SIZE bytes. The size that
+ * fseek/ftell give is only a first guess: a pipe has none, a directory reports a huge one (and
+ * fails at the first read, with EISDIR), and a file may grow while it is read. */
+static brdfz_result read_all(FILE *f, const bz_alloc *a, uint8_t **out, size_t *size, brdfz_error *error)
+{
+    long hint = -1;
+    size_t cap = 65536, len = 0;
+    uint8_t *buf;
+    if (fseek(f, 0, SEEK_END) == 0) {
+        hint = ftell(f);
+        if (fseek(f, 0, SEEK_SET) != 0)
+            return FAIL(BRDFZ_IO, -1, -1, "cannot read the file (cannot seek back to its start)");
+    }
+    clearerr(f);
+    if (hint > 0 && (uint64_t)hint <= BZ_MAX_FILE_SIZE) {
+        cap = (size_t)hint + 1; /* one byte more than expected: the first read then meets the end */
+    } else if (hint > 0) {      /* over the limit, or a directory: the first byte tells which */
+        errno = 0;
+        if (fgetc(f) != EOF)
+            return FAIL(BRDFZ_LIMIT, -1, -1, "file is %ld bytes, the limit is %llu", hint,
+                        (unsigned long long)BZ_MAX_FILE_SIZE);
+        if (ferror(f))
+            return read_error(errno, error);
+    }
+    buf = (uint8_t *)bz_malloc(a, cap);
+    if (!buf)
+        return FAIL(BRDFZ_OUT_OF_MEMORY, -1, -1, "out of memory for a %zu-byte file", cap - 1);
+    for (;;) {
+        size_t want = cap - len, got;
+        uint8_t *bigger;
+        int err;
+        errno = 0;
+        got = fread(buf + len, 1, want, f);
+        err = errno;
+        len += got;
+        if (got < want) {
+            if (ferror(f)) {
+                bz_free(a, buf);
+                return read_error(err, error);
+            }
+            *out = buf;
+            *size = len;
+            return BRDFZ_OK;
+        }
+        if (len > BZ_MAX_FILE_SIZE) {
+            bz_free(a, buf);
+            return FAIL(BRDFZ_LIMIT, -1, -1, "file is over %llu bytes, the limit", (unsigned long long)BZ_MAX_FILE_SIZE);
+        }
+        want = cap > BZ_MAX_FILE_SIZE / 2 ? (size_t)BZ_MAX_FILE_SIZE + 1 : 2 * cap;
+        bigger = (uint8_t *)bz_malloc(a, want);
+        if (!bigger) {
+            bz_free(a, buf);
+            return FAIL(BRDFZ_OUT_OF_MEMORY, -1, -1, "out of memory for a %zu-byte file", want - 1);
+        }
+        memcpy(bigger, buf, len);
+        bz_free(a, buf);
+        buf = bigger;
+        cap = want;
+    }
+}
+
 brdfz_result brdfz_open_file(const char *path, const brdfz_options *options, brdfz_archive **out, brdfz_error *error)
 {
     FILE *f;
-    long size;
-    uint8_t *buf;
+    uint8_t *buf = NULL;
+    size_t size = 0;
     bz_alloc a;
     brdfz_result r;
-    size_t got;
     if (!out || !path)
         return FAIL(BRDFZ_BAD_ARGUMENT, -1, -1, "brdfz_open_file: NULL argument");
     *out = NULL;
     f = fopen(path, "rb");
     if (!f)
         return FAIL(BRDFZ_IO, -1, -1, "cannot open the file");
-    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
-        fclose(f);
-        return FAIL(BRDFZ_IO, -1, -1, "cannot read the file (not a regular file?)");
-    }
-    if ((uint64_t)size > BZ_MAX_FILE_SIZE) {
-        fclose(f);
-        return FAIL(BRDFZ_LIMIT, -1, -1, "file is %ld bytes, the limit is %llu", size, (unsigned long long)BZ_MAX_FILE_SIZE);
-    }
     bz_alloc_init(&a, options);
-    buf = (uint8_t *)bz_malloc(&a, (size_t)size);
-    if (!buf) {
-        fclose(f);
-        return FAIL(BRDFZ_OUT_OF_MEMORY, -1, -1, "out of memory for a %ld-byte file", size);
-    }
-    got = fread(buf, 1, (size_t)size, f);
-    if (got != (size_t)size || ferror(f)) {
-        fclose(f);
-        bz_free(&a, buf);
-        return FAIL(BRDFZ_IO, -1, -1, "cannot read the file");
-    }
+    r = read_all(f, &a, &buf, &size, error);
     fclose(f);
-    r = brdfz_open_memory(buf, (size_t)size, options, out, error);
+    if (r != BRDFZ_OK)
+        return r;
+    r = brdfz_open_memory(buf, size, options, out, error);
     bz_free(&a, buf);
     return r;
 }
 
-void brdfz_version(const brdfz_archive *arc, int *major, int *minor)
+void brdfz_format_version(const brdfz_archive *arc, int *major, int *minor)
 {
     if (major)
         *major = arc ? arc->major : 0;
     if (minor)
         *minor = arc ? arc->minor : 0;
+}
+
+void brdfz_version(const brdfz_archive *arc, int *major, int *minor)
+{
+    brdfz_format_version(arc, major, minor);
 }
 
 size_t brdfz_entry_count(const brdfz_archive *arc)

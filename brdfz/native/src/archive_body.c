@@ -2,7 +2,7 @@
  * and frame headers, pass 2 decompresses and checks the contents (spec 13.3 steps 8.7-8.9, 10). */
 #include <string.h>
 
-#include "archive.h"
+#include "archive_internal.h"
 
 const uint8_t *bz_name_key(void *ctx, int32_t index, size_t *len)
 {

@@ -45,6 +45,8 @@ brdfz_result bz_fail(brdfz_error *error, brdfz_result code, int32_t entry, int64
 #endif
     ;
 brdfz_result bz_ok(brdfz_error *error);
+/* bz_fail on the `error` of the calling function */
+#define FAIL(code, entry_index, off, ...) bz_fail(error, code, entry_index, off, __VA_ARGS__)
 
 /* ---- byte helpers */
 static inline uint16_t bz_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }

@@ -1,14 +1,21 @@
 /* brdfzc: the command-line face of libbrdfz.
  *
- *   brdfzc info FILE           the archive's entries, one per line
- *   brdfzc info --json FILE    everything the library reads, as JSON (entries, latents, weights, metadata)
- *   brdfzc eval FILE ENTRY     reads "wi.x wi.y wi.z wo.x wo.y wo.z" lines on stdin, prints "r g b" (f_r, 1/sr)
+ *   brdfzc info [--json] FILE      the archive's entries, one per line (--json: all the library reads)
+ *   brdfzc eval FILE ENTRY [PAIR]  f_r ("r g b", 1/sr) of a mainnet entry at the direction pair of six
+ *                                  numbers, or at each "wi.x wi.y wi.z wo.x wo.y wo.z" line of stdin
+ *   brdfzc --help | --version | COMMAND --help
  *
- * Errors: one line on stderr naming the file and the problem, exit status 1. */
-#include <errno.h>
+ * FILE "-" reads the archive from stdin. Errors: one line on stderr naming the file and the problem,
+ * exit status 1; a command line it cannot use: the usage on stderr, exit status 2. */
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#ifdef _WIN32
+#include <fcntl.h>
+#include <io.h>
+#endif
 
 #include "brdfz.h"
 
@@ -107,7 +114,7 @@ static int info_json(const brdfz_archive *arc, const char *path)
     size_t i, n = brdfz_entry_count(arc);
     int major, minor;
     brdfz_error err;
-    brdfz_version(arc, &major, &minor);
+    brdfz_format_version(arc, &major, &minor);
     printf("{\"format_version\":\"%d.%d\",\"entries\":[", major, minor);
     for (i = 0; i < n; i++) {
         brdfz_entry_info info;
@@ -176,7 +183,7 @@ static int info(const brdfz_archive *arc, const char *path)
     size_t i, n = brdfz_entry_count(arc);
     int major, minor;
     brdfz_error err;
-    brdfz_version(arc, &major, &minor);
+    brdfz_format_version(arc, &major, &minor);
     printf("%s: format %d.%d, %zu entries\n", path, major, minor, n);
     for (i = 0; i < n; i++) {
         brdfz_entry_info e;
@@ -205,7 +212,66 @@ static int info(const brdfz_archive *arc, const char *path)
     return 0;
 }
 
-static int eval(const brdfz_archive *arc, const char *path, const char *name)
+static const char USAGE[] =
+    "usage: brdfzc info [--json] FILE\n"
+    "       brdfzc eval FILE ENTRY [WI.X WI.Y WI.Z WO.X WO.Y WO.Z]\n"
+    "       brdfzc --help | --version | COMMAND --help\n";
+
+static const char HELP[] =
+    "\n"
+    "Reads .brdfz archives (formats 1.x and 2.x) with libbrdfz.\n"
+    "\n"
+    "commands:\n"
+    "  info   list the entries of an archive (--json: everything the library reads)\n"
+    "  eval   f_r of a mainnet entry at direction pairs\n"
+    "\n"
+    "FILE \"-\" reads the archive from stdin. Errors: one line on stderr, \"brdfzc: FILE: CATEGORY:\n"
+    "message\", exit status 1; a command line brdfzc cannot use: exit status 2.\n"
+    "\n"
+    "  -h, --help   this help; brdfzc COMMAND --help: that command's\n"
+    "  --version    the versions of brdfzc and of the libbrdfz it runs with\n";
+
+static const char INFO_HELP[] =
+    "usage: brdfzc info [--json] FILE\n"
+    "\n"
+    "Lists the entries of the archive FILE (\"-\": read it from stdin), one per line: index, kind,\n"
+    "record bytes, name; a mainnet's dtype and widths; a latent's dimension, model name,\n"
+    "correction=K (its stored Correction_Kind) and residual=DTYPE WIDTHS.\n"
+    "\n"
+    "  --json   everything the library reads, as one JSON object: the format version, and per entry\n"
+    "           its name, kind, sizes, metadata, latent, weights (float32) or model bytes\n"
+    "  -h, --help   this help\n";
+
+static const char EVAL_HELP[] =
+    "usage: brdfzc eval FILE ENTRY [WI.X WI.Y WI.Z WO.X WO.Y WO.Z]\n"
+    "\n"
+    "Evaluates the mainnet entry named ENTRY of the archive FILE and prints \"r g b\", f_r in 1/sr\n"
+    "(linear RGB), per direction pair: the pair of the six numbers, or without them one pair per line\n"
+    "of stdin, \"wi.x wi.y wi.z wo.x wo.y wo.z\". Directions are unit vectors in the local shading frame\n"
+    "(z = the normal); f_r is 0 below the horizon. Every number must be finite. With FILE \"-\" the\n"
+    "archive comes from stdin, so the pair must be given as the six numbers.\n"
+    "\n"
+    "  -h, --help   this help\n";
+
+static const char *const COMPONENT[6] = {"wi.x", "wi.y", "wi.z", "wo.x", "wo.y", "wo.z"};
+
+/* A number at s, its end in *end; 0 if there is none (*end = s). Underflow to a subnormal or zero
+ * is a number; overflow gives infinity, which the caller rejects with NaN and the infinities. */
+static int number(const char *s, float *v, char **end)
+{
+    *v = strtof(s, end);
+    return *end != s;
+}
+
+static int usage_error(const char *fmt, const char *arg)
+{
+    fputs("brdfzc: ", stderr);
+    fprintf(stderr, fmt, arg);
+    fprintf(stderr, "\n%s", USAGE);
+    return 2;
+}
+
+static int eval(const brdfz_archive *arc, const char *path, const char *name, char **args)
 {
     enum { CHUNK = 4096 };
     static float wi[3 * CHUNK], wo[3 * CHUNK], rgb[3 * CHUNK];
@@ -216,6 +282,26 @@ static int eval(const brdfz_archive *arc, const char *path, const char *name)
     int done = 0;
     if (brdfz_find_entry(arc, name, &index, &err) != BRDFZ_OK || brdfz_get_mainnet(arc, index, &net, &err) != BRDFZ_OK)
         return fail(path, &err);
+    if (args) { /* one pair, from the command line */
+        float v[6];
+        int k;
+        for (k = 0; k < 6; k++) {
+            char *q;
+            if (!number(args[k], &v[k], &q) || *q) {
+                fprintf(stderr, "brdfzc: %s: argument %s: not a number: '%s'\n", path, COMPONENT[k], args[k]);
+                return 1;
+            }
+            if (!isfinite(v[k])) {
+                fprintf(stderr, "brdfzc: %s: argument %s: not a finite float32 value: '%s'\n", path, COMPONENT[k],
+                        args[k]);
+                return 1;
+            }
+        }
+        if (brdfz_mainnet_eval(net, v, v + 3, 1, rgb, &err) != BRDFZ_OK)
+            return fail(path, &err);
+        printf("%.9g %.9g %.9g\n", (double)rgb[0], (double)rgb[1], (double)rgb[2]);
+        return fflush(stdout) == 0 ? 0 : 1;
+    }
     while (!done) {
         if (fgets(buf, sizeof buf, stdin)) {
             char *p = buf, *q;
@@ -223,10 +309,14 @@ static int eval(const brdfz_archive *arc, const char *path, const char *name)
             int k;
             line++;
             for (k = 0; k < 6; k++) {
-                errno = 0;
-                v[k] = strtof(p, &q);
-                if (q == p || errno == ERANGE)
+                if (!number(p, &v[k], &q))
                     break;
+                if (!isfinite(v[k])) {
+                    const char *text = p + strspn(p, " \t");
+                    fprintf(stderr, "brdfzc: %s: stdin line %zu: %s: not a finite float32 value: '%.*s'\n", path,
+                            line, COMPONENT[k], (int)(q - text < 64 ? q - text : 64), text);
+                    return 1;
+                }
                 p = q;
             }
             while (*p == ' ' || *p == '\t' || *p == '\r' || *p == '\n')
@@ -254,26 +344,108 @@ static int eval(const brdfz_archive *arc, const char *path, const char *name)
     return fflush(stdout) == 0 ? 0 : 1;
 }
 
+/* The archive from stdin: all of it (one byte over the 1 GiB of spec section 12 is enough for the
+ * library to report the limit), then brdfz_open_memory. */
+static brdfz_result open_stdin(brdfz_archive **arc, brdfz_error *err)
+{
+    const size_t limit = ((size_t)1 << 30) + 1;
+    size_t len = 0, cap = 0, got;
+    unsigned char *buf = NULL;
+    brdfz_result r;
+#ifdef _WIN32
+    _setmode(_fileno(stdin), _O_BINARY);
+#endif
+    do {
+        if (len == cap) {
+            size_t bigger = cap ? (cap > limit / 2 ? limit : 2 * cap) : 65536;
+            unsigned char *p = (unsigned char *)realloc(buf, bigger);
+            if (!p) {
+                free(buf);
+                err->code = BRDFZ_OUT_OF_MEMORY;
+                snprintf(err->message, sizeof err->message, "out of memory reading stdin");
+                return err->code;
+            }
+            buf = p;
+            cap = bigger;
+        }
+        got = fread(buf + len, 1, cap - len, stdin);
+        len += got;
+    } while (got && len < limit);
+    if (ferror(stdin)) {
+        free(buf);
+        err->code = BRDFZ_IO;
+        snprintf(err->message, sizeof err->message, "cannot read stdin");
+        return err->code;
+    }
+    r = brdfz_open_memory(buf, len, NULL, arc, err);
+    free(buf);
+    return r;
+}
+
 int main(int argc, char **argv)
 {
     brdfz_archive *arc;
     brdfz_error err;
-    const char *path;
-    int rc, as_json = argc >= 3 && strcmp(argv[2], "--json") == 0;
-    if (argc >= 3 && strcmp(argv[1], "info") == 0 && argc == 3 + as_json) {
-        path = argv[2 + as_json];
-    } else if (argc == 4 && strcmp(argv[1], "eval") == 0) {
-        path = argv[2];
-    } else {
-        fprintf(stderr, "usage: brdfzc info [--json] FILE | brdfzc eval FILE ENTRY\n");
+    const char *cmd, *path, *label, *help;
+    char *pos[8];
+    int i, npos = 0, as_json = 0, options_done = 0, rc;
+    if (argc < 2) {
+        fputs(USAGE, stderr);
         return 2;
     }
-    if (brdfz_open_file(path, NULL, &arc, &err) != BRDFZ_OK)
-        return fail(path, &err);
-    if (argv[1][0] == 'i')
-        rc = as_json ? info_json(arc, path) : info(arc, path);
+    cmd = argv[1];
+    if (strcmp(cmd, "--help") == 0 || strcmp(cmd, "-h") == 0) {
+        printf("%s%s", USAGE, HELP);
+        return 0;
+    }
+    if (strcmp(cmd, "--version") == 0) {
+        printf("brdfzc %s (libbrdfz %s)\n", BRDFZ_VERSION_STRING, brdfz_version_string());
+        return 0;
+    }
+    if (strcmp(cmd, "info") == 0)
+        help = INFO_HELP;
+    else if (strcmp(cmd, "eval") == 0)
+        help = EVAL_HELP;
     else
-        rc = eval(arc, path, argv[3]);
+        return usage_error(cmd[0] == '-' ? "unknown option '%s'" : "unknown command '%s'", cmd);
+    for (i = 2; i < argc; i++) {
+        const char *a = argv[i];
+        char *end;
+        float v;
+        if (!options_done && a[0] == '-' && a[1] != '\0') {
+            if (strcmp(a, "--") == 0) {
+                options_done = 1;
+                continue;
+            }
+            if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+                fputs(help, stdout);
+                return 0;
+            }
+            if (help == INFO_HELP && strcmp(a, "--json") == 0) {
+                as_json = 1;
+                continue;
+            }
+            if (help != EVAL_HELP || !number(a, &v, &end) || *end) /* eval: "-0.6" is a number */
+                return usage_error("unknown option '%s'", a);
+        }
+        if (npos == 8)
+            return usage_error("too many arguments (from '%s')", a);
+        pos[npos++] = argv[i];
+    }
+    if (help == INFO_HELP && npos != 1)
+        return usage_error("%s", npos ? "info takes one FILE" : "info needs a FILE");
+    if (help == EVAL_HELP && npos != 2 && npos != 8)
+        return usage_error("%s", "eval takes FILE ENTRY, then the six numbers of one pair or none");
+    path = pos[0];
+    label = strcmp(path, "-") == 0 ? "(stdin)" : path;
+    if (help == EVAL_HELP && npos == 2 && label != path)
+        return usage_error("%s", "eval -: the archive comes from stdin, so give the direction pair as six numbers");
+    if ((label != path ? open_stdin(&arc, &err) : brdfz_open_file(path, NULL, &arc, &err)) != BRDFZ_OK)
+        return fail(label, &err);
+    if (help == INFO_HELP)
+        rc = as_json ? info_json(arc, label) : info(arc, label);
+    else
+        rc = eval(arc, label, pos[1], npos == 8 ? pos + 2 : NULL);
     brdfz_close(arc);
     return rc;
 }

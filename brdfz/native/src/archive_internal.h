@@ -1,6 +1,8 @@
-/* The in-memory archive and the two decoding passes shared by the 2.x and 1.x readers. */
-#ifndef BRDFZ_ARCHIVE_H
-#define BRDFZ_ARCHIVE_H
+/* The in-memory archive and the entry passes (archive_body.c) shared by the 2.x and 1.x readers.
+ * Included by archive.c, the readers (decode_v1.c, decode_v2.c) and archive_body.c; it declares
+ * nothing archive.c defines, so the readers never depend on the public entry points above them. */
+#ifndef BRDFZ_ARCHIVE_INTERNAL_H
+#define BRDFZ_ARCHIVE_INTERNAL_H
 
 #include "byteset.h"
 #include "internal.h"
@@ -57,11 +59,6 @@ struct brdfz_archive {
     bz_byteset names;   /* while opening: the entry names seen so far */
     bz_byteset digests; /* while opening: the SHA-256 of the model entries seen so far */
 };
-
-#define FAIL(code, entry_index, off, ...) bz_fail(error, code, entry_index, off, __VA_ARGS__)
-
-brdfz_result bz_decode_v2(brdfz_archive *arc, const uint8_t *data, size_t size, brdfz_error *error);
-brdfz_result bz_decode_v1(brdfz_archive *arc, const uint8_t *data, size_t size, brdfz_error *error);
 
 /* Pass 1 of an entry's kind (spec 13.3 step 8.9 / appendix A step 6.9). `models` is the 2.0 model
  * count (latent bodies of 1.x are checked by the 1.x reader). */

@@ -2,7 +2,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "archive.h"
+#include "decode.h"
 
 static brdfz_result plan_latent_v1(bz_entry *e, int32_t index, brdfz_archive *arc, brdfz_error *error)
 {

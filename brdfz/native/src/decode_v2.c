@@ -2,7 +2,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "archive.h"
+#include "decode.h"
 
 /* A varint (spec section 2) at data[*pos], within data[0..end). */
 static brdfz_result varint(const uint8_t *data, size_t end, size_t *pos, uint32_t *value, const char *what,
