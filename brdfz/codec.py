@@ -99,6 +99,7 @@ class EncodeResult:
     # the size knob: the level stored and the CHECK score of each level encoded on the way
     level: str | None = None
     level_scores: dict = field(default_factory=dict)
+    implausible: dict = field(default_factory=dict)  # level -> why it gave way to the one below
 
 
 @dataclass
@@ -141,10 +142,29 @@ def choose_latent(runtime: NPRuntime, obs: Observations, mu, logvar, settings: E
             v, _ = fit_correction(fit, fit_dec, fit_dec.mapped(z), rs)
             candidates[name + "+correction"] = (z, v, check.score(check_dec.fr(y_check, v)))
     seconds["check"] = time.perf_counter() - t
-    best = max(candidates, key=lambda k: candidates[k][2])  # ties: the first, the encoder's own
+    order = sorted(candidates, key=lambda k: candidates[k][2], reverse=True)  # stable: ties keep the encoder's own first
+    best = first_plausible(runtime, obs, order, candidates, mean_cos_input)
     z, v, _ = candidates[best]
     return LatentChoice(z, v, best, {k: round(c[2], 2) for k, c in candidates.items()},
                         {k: (c[0], c[1]) for k, c in candidates.items()})
+
+
+def first_plausible(runtime, obs, order, candidates, mean_cos_input: bool) -> str:
+    """The first latent candidate in ``order`` that passes the energy check down to grazing angles
+    (``runtime.plausible``); the best-scoring one when none does (the latent is the floor of every
+    level: there is nothing below it to give way to)."""
+    from types import SimpleNamespace
+
+    from .runtime.plausible import input_albedo, latent_check
+
+    reference = input_albedo(obs)
+    for name in order:
+        z, v, _ = candidates[name]
+        entry = SimpleNamespace(name=obs.name or "brdf", z=z, correction=correction_block(v, mean_cos_input),
+                                residual_layers=None)
+        if latent_check(runtime, entry, reference).ok:
+            return name
+    return order[0]
 
 
 def encode_observations(obs: Observations, runtime: NPRuntime, settings: EncodeSettings,

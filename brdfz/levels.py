@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import BrdfzError
+from .runtime.plausible import ImplausibleError
 from .runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS as STEPS
 from .runtime.mainnet.input_fit import check_psnr_of_layers, observations_table  # noqa: F401 (the levels' API)
 from .runtime.mainnet.network import DEFAULT_WIDTHS
@@ -195,6 +196,7 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
     from .codec import entry_decoding
     from .runtime.mainnet.input_fit import check_renders, choice_renders, side_by_side
     from .runtime.mainnet.residual_fit import fit_residual, residual_targets, sample_targets
+    from .runtime.plausible import input_albedo, latent_check
 
     correction, mean_cos = entry_decoding(latent)
     args = (runtime, latent.z, correction, mean_cos, seed)
@@ -206,17 +208,24 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
     if not nets:  # nothing fitted (zero steps: r = 0 is the latent itself)
         return latent, float(latent.metadata["errors"]["check_psnr"])
     without, *scores = residual_scores(runtime, latent, choice_renders(obs), [None] + nets)
-    best, net = max((v, -i, n) for i, (v, n) in enumerate(zip(scores, nets)))[0::2]
-    if not best > without:
-        return latent, float(latent.metadata["errors"]["check_psnr"])
-    check = residual_scores(runtime, latent, check_renders(obs), [net])[0]
-    meta = json.loads(json.dumps(latent.metadata))
-    meta.setdefault("encoder", {})["level"] = level.name
-    meta.setdefault("errors", {})["check_psnr"] = float(f"{check:.4g}")
-    residual = MainnetEntry(latent.name, net, level.dtype)
-    entry = LatentEntry(latent.name, latent.z, latent.model_hash, latent.model_name, meta, dtype=latent.dtype,
-                        correction=latent.correction, residual=residual)
-    return entry, check
+    reference = None
+    for best, _, net in sorted(((v, -i, n) for i, (v, n) in enumerate(zip(scores, nets))),
+                               key=lambda c: c[:2], reverse=True):
+        if not best > without:
+            break
+        residual = MainnetEntry(latent.name, net, level.dtype)
+        entry = LatentEntry(latent.name, latent.z, latent.model_hash, latent.model_name, latent.metadata,
+                            dtype=latent.dtype, correction=latent.correction, residual=residual)
+        reference = reference or input_albedo(obs)
+        if not latent_check(runtime, entry, reference).ok:
+            continue  # a residual that invents energy at grazing angles is never stored
+        check = residual_scores(runtime, latent, check_renders(obs), [net])[0]
+        meta = json.loads(json.dumps(latent.metadata))
+        meta.setdefault("encoder", {})["level"] = level.name
+        meta.setdefault("errors", {})["check_psnr"] = float(f"{check:.4g}")
+        return LatentEntry(latent.name, latent.z, latent.model_hash, latent.model_name, meta, dtype=latent.dtype,
+                           correction=latent.correction, residual=residual), check
+    return latent, float(latent.metadata["errors"]["check_psnr"])
 
 
 def residual_scores(runtime, latent, renders, nets) -> list[float]:
@@ -292,8 +301,15 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
             return entry, score, dt + made["tiny"][2]
         return encode_level(obs, lv, runtime, settings, source_file, name)
 
+    implausible = {}  # level -> why none of its candidates passed the physical checks
     for lv in order:
-        entry, score, dt = encode(lv)
+        t_level = time.perf_counter()
+        try:
+            entry, score, dt = encode(lv)
+        except ImplausibleError as e:
+            seconds[lv.name] = time.perf_counter() - t_level
+            implausible[lv.name] = e.message
+            continue  # the next level down (or up, towards a target) is tried instead
         seconds[lv.name] = dt
         scores[lv.name] = round(score, 2)
         if settings.max_bytes is not None and entry_bytes(entry) > settings.max_bytes:
@@ -320,5 +336,5 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
     seconds["total"] = time.perf_counter() - t0
     stored = level_of_entry(entry) or lv.name  # the small level without its residual is the tiny entry
     res = EncodeResult(entry, seconds, int(len(obs)), choice=stored)
-    res.level, res.level_scores = stored, scores
+    res.level, res.level_scores, res.implausible = stored, scores, implausible
     return res

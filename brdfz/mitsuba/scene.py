@@ -66,3 +66,36 @@ def sphere_mask(resolution: int, interior: bool = False) -> np.ndarray:
     if interior:
         c = np.abs(c) + 1.0 / resolution  # the pixel's farthest corner
     return c[None, :] ** 2 + c[:, None] ** 2 < 1.0
+
+
+def pathtraced_scene(bsdf: dict, pixels: np.ndarray, resolution: int = 128, spp: int = 256, seed: int = 0,
+                     distance: float = 4.0, fov: float = 30.0, max_depth: int = 2) -> dict:
+    """A user's view of a material: a unit sphere seen in perspective from ``distance`` units with
+    a ``fov`` degree field, the silhouette inside the frame, lit by the environment and
+    path-traced (``max_depth`` 2: one bounce, so every pixel is the BSDF's own importance sampling
+    combined with the emitter's by MIS). Grazing angles are reached on every silhouette, which the
+    bench's orthographic pixel-centre view undersamples. Same orientation as :func:`sphere_scene`."""
+    mi = import_mitsuba()
+    T = mi.ScalarTransform4f
+    return {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": int(max_depth)},
+        "sensor": {
+            "type": "perspective", "fov": float(fov),
+            "to_world": T().look_at(origin=[-float(distance), 0.0, 0.0], target=[0.0, 0.0, 0.0], up=[0.0, 0.0, 1.0]),
+            "sampler": {"type": "independent", "sample_count": int(spp), "seed": int(seed)},
+            "film": {"type": "hdrfilm", "width": int(resolution), "height": int(resolution),
+                     "rfilter": {"type": "box"}, "pixel_format": "rgb"},
+        },
+        "sphere": {"type": "sphere", "bsdf": bsdf},
+        "env": envmap_emitter(pixels),
+    }
+
+
+def pathtraced_mask(resolution: int, distance: float = 4.0, fov: float = 30.0) -> np.ndarray:
+    """Pixels whose centre sees the sphere in :func:`pathtraced_scene`'s camera."""
+    t = np.tan(np.radians(fov) / 2)
+    c = ((np.arange(resolution) + 0.5) / resolution * 2 - 1) * t
+    # a ray (1, x, y) from the camera hits the unit sphere at distance d when its angle to the
+    # axis is below asin(1 / d)
+    return (c[None, :] ** 2 + c[:, None] ** 2) / (1 + c[None, :] ** 2 + c[:, None] ** 2) < 1.0 / distance ** 2

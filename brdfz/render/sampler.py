@@ -94,14 +94,15 @@ class TabulatedSampler:
 
     name = "tabulated"
 
-    def __init__(self, brdf, settings: SamplerSettings | None = None):
+    def __init__(self, brdf, settings: SamplerSettings | None = None, slices=None):
+        """``slices``: build only these incident-elevation slices (the others sample all cells alike): for a check that looks at a few elevations, not for rendering."""
         s = self.settings = settings or SamplerSettings()
         self.slice_theta = (np.arange(s.n_theta_i) + 0.5) / s.n_theta_i * (np.pi / 2)
         # Row edges as s_a = sin^2(theta_a / 2) (no cancellation near the normal, also in float32)
         # and the solid angle of one cell of each row.
         self.row_s = np.sin((np.arange(s.n_u + 1) / s.n_u) ** 2 * (np.pi / 2) / 2) ** 2
         self.cell_solid_angle = 4 * np.pi * np.diff(self.row_s) / s.n_v
-        density = self._tabulate(brdf)  # (T, U, V) integrand density over the (u, v) square
+        density = self._tabulate(brdf, slices)  # (T, U, V) integrand density over the (u, v) square
         self.cell_mass = density / (s.n_u * s.n_v)  # mass per cell before normalization
         totals = self.cell_mass.sum(axis=(1, 2))
         # A slice with nothing to sample (all-black material) falls back to a uniform table; the
@@ -120,7 +121,7 @@ class TabulatedSampler:
         self.conditional_cdf[..., -1] = 1.0
 
     # ---- building
-    def _tabulate(self, brdf) -> np.ndarray:
+    def _tabulate(self, brdf, slices=None) -> np.ndarray:
         s = self.settings
         k = s.supersample
         off = (np.arange(k) + 0.5) / k
@@ -154,6 +155,9 @@ class TabulatedSampler:
         # over m elevations from edge to edge (an edge is shared with the next slice: computed once).
         previous_edge = None
         for t, centre in enumerate(self.slice_theta):
+            if slices is not None and t not in slices:
+                previous_edge = None
+                continue
             if m == 1:
                 out[t] = cells_at(centre)
                 continue

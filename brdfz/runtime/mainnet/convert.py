@@ -62,5 +62,24 @@ def convert_entry(entry, archive=None, settings: ConvertSettings | None = None, 
     settings.check()
     runtime = runtime or runtime_for(entry, archive)
     table = decode_entry(entry, archive, runtime) if table is None else table
-    layers, info = fit_table(table, settings, start=_start_layers(runtime, entry.z, DEFAULT_WIDTHS))
+    start = _start_layers(runtime, entry.z, DEFAULT_WIDTHS)
+    layers, info = fit_table(table, settings, start=start)
+    layers, info = plausible_conversion(entry, table, layers, info, start, settings.dtype)
     return MainnetEntry(entry.name, layers, settings.dtype, converted_metadata(entry, settings, info)), info
+
+
+def plausible_conversion(entry, table, layers, info, start, dtype: str):
+    """The fitted network, or the hyperNet's start when the fit fails the physical checks
+    (``runtime.plausible``: no energy invented at grazing angles, no fireflies); neither passing
+    is an error naming the entry, so that no implausible mainNet is ever stored."""
+    from ..plausible import ImplausibleError, mainnet_check, table_albedo
+    from .quantized import stored_or_none
+
+    reference = table_albedo(table)
+    verdict = mainnet_check(layers, reference)
+    if verdict.ok:
+        return layers, info
+    start_q = stored_or_none(start, dtype) if start is not None else None
+    if start_q is not None and mainnet_check(start_q, reference).ok:
+        return start_q, {k: v for k, v in info.items() if k != "mainnet_mapped_rmse"} | {"fallback_to_start": 1}
+    raise ImplausibleError(f"entry {entry.name!r}: its mainNet fails the physical checks ({verdict.reason()})")

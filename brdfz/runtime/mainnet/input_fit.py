@@ -161,11 +161,30 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
         add("mapped", *mapped_fit())
     if start_q is not None:
         candidates.append((floor, -len(candidates), "start", start_q, {}))
-    score, _, objective, layers, info = max(candidates, key=lambda c: (c[0], c[1]))
-    if layers is None or not np.isfinite(score):
-        raise BrdfzError(f"no {dtype} mainNet of {'-'.join(map(str, widths))} renders the input")
+    score, objective, layers, info = best_plausible(obs, candidates, f"{dtype} mainNet of {'-'.join(map(str, widths))}")
     stored_check = check_psnr_of_layers(obs, layers, check_renders(obs))
     return layers, dict(info, check_psnr=round(stored_check, 2), objective=objective)
+
+
+def best_plausible(obs, candidates, what: str):
+    """(score, objective, layers, info) of the best-scoring candidate ``(score, order, objective,
+    layers, info)`` that passes the physical checks (``runtime.plausible``), which only the
+    candidates tried are paid for."""
+    from ..plausible import ImplausibleError, input_albedo, mainnet_check
+
+    reference = None
+    reasons = []
+    for score, _, objective, layers, info in sorted(candidates, key=lambda c: (c[0], c[1]), reverse=True):
+        if layers is None or not np.isfinite(score):
+            continue
+        reference = reference or input_albedo(obs)
+        verdict = mainnet_check(layers, reference)
+        if verdict.ok:
+            return score, objective, layers, info
+        reasons.append(f"{objective}: {verdict.reason()}")
+    if not reasons:
+        raise BrdfzError(f"no {what} renders the input")
+    raise ImplausibleError(f"no {what} passes the physical checks ({'; '.join(reasons)})")
 
 
 def parallel_fits() -> int:
