@@ -272,3 +272,39 @@ def test_bench_with_mitsuba_as_the_renderer(tmp_path):
     assert 5 < floor < 60 and 5 < npf < 60
     assert [s["method"] for s in rep["summary"]] == ["noise-floor", "reference-table", "npf"]
     assert 5 < rows["reference-table"]["psnr"]["default"] < 80
+
+
+@pytest.mark.slow
+def test_bench_with_mitsuba_renders_brdfz_entries_through_the_plugin(tmp_path):
+    """A brdfz row is the entry path-traced through the plugin, with its fireflies and energy."""
+    import json
+
+    _llvm()
+    demo = os.path.join(REPO, "brdfz", "demo", "irid_flake_paint2_rgb.bsdf")
+    out = tmp_path / "bench.json"
+    r = _run("bench", demo, "--renderer", "mitsuba", "--spp", 4, "--resolution", 16,
+             "--methods", "brdfz-latent", "--json", out, "-q")
+    assert r.exit_code == 0, r.output
+    rep = json.loads(out.read_text())
+    assert "path, max_depth 2" in rep["protocol"]["renderer"]
+    row = next(row for row in rep["results"] if row["method"] == "brdfz-latent")
+    assert 0.2 < row["peak_ratio"]["default"] < 2.0  # no fireflies
+    assert row["energy"]["energy_ok"] and row["energy"]["albedo_max"] < 1.0
+
+
+@pytest.mark.slow
+def test_the_firefly_entry_renders_fireflies_on_the_silhouette():
+    """The path-traced scene reaches the grazing angles where the regression entry invents energy
+    (the guard of brdfz.runtime.plausible rejects it before it is stored)."""
+    from conftest import need_shared
+
+    _llvm()
+    from brdfz.bench.envmap import default_envmap
+    from brdfz.mitsuba.scene import pathtraced_mask, pathtraced_scene, render_scene
+
+    path = need_shared("data", "regress", "firefly-mainnet.brdfz")
+    env = default_envmap().pixels
+    img = render_scene(pathtraced_scene({"type": "brdfz", "filename": path}, env, 64, 16, 4), seed=4)
+    mask = pathtraced_mask(64)
+    plain = render_scene(pathtraced_scene({"type": "diffuse"}, env, 64, 16, 4), seed=4)
+    assert img[mask].max() > 1e4 * plain[mask].max()  # 1.6e6 times here; 1e7 at 128x128 and 256 spp

@@ -26,7 +26,7 @@ class BenchOptions:
     images_dir: str | None = None
     force: bool = False
     renderer: str = "project"  # "project" (LitSphere) | "mitsuba" (brdfz.mitsuba.bench)
-    spp: int = 64  # Mitsuba only
+    spp: int = 128  # Mitsuba only: per seed
 
 
 @dataclass
@@ -110,14 +110,23 @@ def bench_material(mat, index: int, total: int, states: list, scenes: list, opti
             out.rows.append({"material": mat.name, "method": st.name, "error": str(e)})
             continue
         flat = lookup_values(dec, ref.valid)
-        imgs = [sc.render(flat) for sc in scenes]
+        entry = enc.payload if _is_entry(enc.payload) else None
+        if options.renderer == "mitsuba" and entry is not None:
+            imgs = [sc.render_entry(entry) for sc in scenes]  # the entry itself, as a user renders it
+        else:
+            imgs = [sc.render(flat) for sc in scenes]
         ps = {sc.envmap.name: _num(psnr(r, i, sc.sphere.mask)) for sc, r, i in zip(scenes, ref_imgs, imgs)}
         row = {
             "material": mat.name, "method": st.name, "bytes": int(enc.nbytes),
             "shared_bytes": int(getattr(m, "shared_bytes", 0)), "psnr": ps,
             "table_rmse": _num(table_rmse(ref, dec)),
             "encode_s": round(t1 - t0, 4), "decode_s": round(t2 - t1, 4),
+            # fireflies: the brightest pixel over the reference's, per environment
+            "peak_ratio": {sc.envmap.name: _num(float(i.max()) / max(float(r.max()), 1e-30))
+                           for sc, r, i in zip(scenes, ref_imgs, imgs)},
         }
+        if "energy" in enc.meta:
+            row["energy"] = enc.meta["energy"]
         out.rows.append(row)
         progress(f"[{index + 1}/{total}] {mat.name}: {st.name:14s} "
                  + " ".join(f"{k} {_fmt_db(v)}" for k, v in ps.items())
@@ -125,6 +134,12 @@ def bench_material(mat, index: int, total: int, states: list, scenes: list, opti
         if options.images_dir:
             _write_images(options, mat.name, st.name, scenes, ref_imgs, imgs)
     return out
+
+
+def _is_entry(payload) -> bool:
+    from ..archive import LatentEntry, MainnetEntry
+
+    return isinstance(payload, (LatentEntry, MainnetEntry))
 
 
 def _num(x: float):

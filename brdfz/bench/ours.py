@@ -58,7 +58,20 @@ class _Ours(Method):
         res = encode_at_level(_observations(table), self.runtime, self.encode_settings(),
                                   name=table.name or "brdf")
         entry = stored_form(res.entry)  # as brdfz encode stores it (float16 latent, compact metadata)
-        return Encoded(payload=entry, nbytes=round(entry_cost(entry, self.library_size)), meta={"seconds": res.seconds})
+        return Encoded(payload=entry, nbytes=round(entry_cost(entry, self.library_size)),
+                       meta={"seconds": res.seconds, "energy": self.energy(entry)})
+
+    def energy(self, entry) -> dict:
+        """The energy check of the stored entry (``brdfz.runtime.plausible``, limit 1): its largest
+        directional albedo down to grazing, where, and whether it is at most 1 (+ tolerance)."""
+        from ..archive import MainnetEntry
+        from ..runtime import plausible
+
+        if isinstance(entry, MainnetEntry):
+            v = plausible.mainnet_check(entry.layers, None)
+        else:
+            v = plausible.latent_check(self.runtime, entry, None)
+        return dict(v.to_dict(), energy_ok=v.energy_ok)
 
     def decode(self, encoded: Encoded) -> MerlTable:
         from ..codec import decode_entry

@@ -246,7 +246,8 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
         "protocol": {
             "renderer": _renderer_text(options, scenes),
             "resolution": options.resolution, "lights_requested": options.n_lights,
-            "camera": "orthographic, from azimuth 180 deg (world -X) towards +X; image up +Z, right -Y",
+            "camera": ("perspective from 4 units, fov 30 deg" if options.renderer == "mitsuba" else "orthographic")
+                      + ", from azimuth 180 deg (world -X) towards +X; image up +Z, right -Y",
             "envmap_orientation": "equirectangular, row 0 = zenith (+Z), column 0 = azimuth 0 (+X), "
                                   "azimuth increasing with the column (a quarter in = +Y)",
             "psnr": "linear HDR, sphere pixels, 3 channels, peak = max of the reference image",
@@ -276,8 +277,10 @@ def run_bench(materials: list[Material], envmaps: list[Envmap], method_spec, ctx
 def _renderer_text(options, scenes) -> str:
     if options.renderer != "mitsuba":
         return "project (median-cut lights, MERL floor lookup)"
-    return (f"mitsuba {scenes[0].variant if scenes else ''} (direct integrator, {options.spp} spp, seed 0; "
-            f"see brdfz/mitsuba/bench.py)")
+    from ..mitsuba.bench import SEEDS
+
+    return (f"mitsuba {scenes[0].variant if scenes else ''} (path, max_depth 2, {SEEDS} seeds x {options.spp} spp; "
+            f"brdfz entries through the brdfz plugin; see brdfz/mitsuba/bench.py)")
 
 
 def _by_split(materials, results, states, scenes) -> dict:

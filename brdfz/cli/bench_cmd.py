@@ -61,10 +61,11 @@ def _split_list(values) -> list[str]:
                    "An SVG, and the same name with .png when matplotlib is installed; the points are in "
                    "--json's 'curves' (always) and --markdown's tables.")
 @click.option("--renderer", type=click.Choice(["project", "mitsuba"]), default="project", show_default=True,
-              help="project: the sphere renderer of benchmarks/PROTOCOL.md; mitsuba: Mitsuba 3 with the brdfz "
-                   "plugin (RGL references through Mitsuba's measured plugin; a noise-floor row).")
-@click.option("--spp", type=click.IntRange(1, 1 << 16), default=64, show_default=True,
-              help="Samples per pixel with --renderer mitsuba.")
+              help="project: the sphere renderer of benchmarks/PROTOCOL.md (point lights: the fast proxy); mitsuba: "
+                   "Mitsuba 3 path-traced, silhouettes included, brdfz entries through the brdfz plugin (RGL "
+                   "references through Mitsuba's measured plugin on the original file; a noise-floor row).")
+@click.option("--spp", type=click.IntRange(1, 1 << 16), default=128, show_default=True,
+              help="Samples per pixel of each of the two seeds' renders with --renderer mitsuba.")
 @click.option("--model", "model_path", default=None,
               help="Model folder or shipped model name for brdfz-latent/brdfz-mainnet (default: each mode's own).")
 @click.option("--no-per-material", is_flag=True, help="Only the mean rows on stdout.")

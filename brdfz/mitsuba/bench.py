@@ -1,28 +1,26 @@
-"""``brdfz bench --renderer mitsuba``: the bench's comparison with Mitsuba 3 as the renderer.
+"""``brdfz bench --renderer mitsuba``: the bench's comparison with Mitsuba 3 as the renderer, path-traced
+as a user renders a material.
 
 Each environment becomes one :class:`MitsubaSphere`, a drop-in for the project renderer's
-``LitSphere`` in ``brdfz.bench.runner``: the same sphere, camera and environment orientation
-(``brdfz.mitsuba.scene``), rendered by Mitsuba's ``direct`` integrator with ``spp`` samples per
-pixel and a fixed seed.
+``LitSphere`` in ``brdfz.bench.runner``: a unit sphere seen in perspective from 4 units with a 30
+degree field (its silhouette, hence grazing angles, in the frame), path-traced with max_depth 2
+(``brdfz.mitsuba.scene.pathtraced_scene``): every pixel is the BSDF's own importance sampling
+combined with the environment's by MIS. Every image is the mean of ``SEEDS`` renders with
+different seeds, each ``spp`` samples per pixel.
 
 * Reference of an RGL ``.bsdf`` input: Mitsuba's own ``measured`` plugin reading the original
   file; no brdfz code is in that path.
-* Reference of a MERL table (and of every reconstruction): the table through the ``brdfz``
-  plugin's tabulated mode (linear interpolation), with the same sampler settings.
-* Same scene, camera, spp and seed for the reference and every reconstruction (with a table
-  reference the sample streams are then correlated, and part of the noise cancels in the
-  difference). Noise floor: the reference rendered again with another seed, against the
-  reference: what Monte Carlo noise alone costs in PSNR. A reconstruction whose PSNR is well
-  below it differs visibly from the reference; near or above it, the difference is within the
-  noise. It is reported as the pseudo-method ``noise-floor`` next to every method.
-* For an RGL input, ``reference-table``: the project renderer's reference (the file tabulated at
-  the MERL bin centres) through the plugin, against Mitsuba's ``measured`` reference: the part of
-  every method's error that comes from scoring tables against the original file.
+* Reference of a MERL table: the table through the ``brdfz`` plugin (linear interpolation).
+* brdfz entries are rendered through the ``brdfz`` plugin on the entry itself (a mainNet
+  evaluates its network per sample, with the sampler built from it), as a user renders them; the
+  other methods through their decoded tables (which is how such a table is rendered).
+* Noise floor: the reference rendered again with other seeds, against the reference: what Monte
+  Carlo noise alone costs in PSNR. It is reported as the pseudo-method ``noise-floor``.
+* For an RGL input, ``reference-table``: the file's MERL table (the official reader's
+  interpolation at the bin centres) through the plugin, against ``measured``: the error of the
+  table form alone, which every method scored on that table starts from.
 
-Reconstructions are compared through their decoded tables (as in the project renderer), so a
-method's figure includes the table lookup but no per-method renderer difference. Tables are written
-to a temporary folder as MERL files for the plugin to read (one file per distinct table, shared by
-the environments) and removed at exit.
+Tables and entries are written to a temporary folder for the plugin to read and removed at exit.
 """
 
 from __future__ import annotations
@@ -39,7 +37,8 @@ NOISE_FLOOR = "noise-floor"
 REFERENCE_TABLE = "reference-table"
 PSEUDO_METHODS = (NOISE_FLOOR, REFERENCE_TABLE)
 _TABLE_DIR = tempfile.TemporaryDirectory(prefix="brdfz-mitsuba-bench-")  # removed at exit
-DEFAULT_SPP = 64
+DEFAULT_SPP = 128
+SEEDS = 2  # renders per image, each with its own seed: the mean is the image
 
 
 class _Mask:
@@ -53,22 +52,25 @@ class MitsubaSphere:
     def __init__(self, envmap, resolution: int, spp: int = DEFAULT_SPP, seed: int = 0, variant: str | None = None,
                  log=None):
         from . import set_variant
-        from .scene import sphere_mask
+        from .scene import pathtraced_mask
 
         self.envmap = envmap
         self.resolution, self.spp, self.seed = int(resolution), int(spp), int(seed)
         self.variant = set_variant(variant, log)
-        self.sphere = _Mask(sphere_mask(self.resolution))
+        self.sphere = _Mask(pathtraced_mask(self.resolution))
         self.lights = ()  # Mitsuba samples the map itself: no median-cut lights
         self.n_terms = 0
         self.noise_floor: dict = {}
         self.reference_table: dict = {}
 
     def _render(self, bsdf: dict, seed: int) -> np.ndarray:
-        from .scene import render_scene, sphere_scene
+        """The mean of ``SEEDS`` path-traced renders, seeds ``seed``, ``seed + 1``, ..."""
+        from .scene import pathtraced_scene, render_scene
 
-        img = render_scene(sphere_scene(bsdf, self.envmap.pixels, self.resolution, self.spp, seed), seed=seed)
-        return np.where(self.sphere.mask[..., None], img.astype(np.float64), 0.0)
+        imgs = [render_scene(pathtraced_scene(bsdf, self.envmap.pixels, self.resolution, self.spp, s), seed=s)
+                for s in range(seed, seed + SEEDS)]
+        img = np.mean([i.astype(np.float64) for i in imgs], axis=0)
+        return np.where(self.sphere.mask[..., None], img, 0.0)
 
     def _table_bsdf(self, table) -> dict:
         from ..formats.merl import write_merl
@@ -93,6 +95,17 @@ class MitsubaSphere:
         """A table (MerlTable or the runner's flat f_r array) through the brdfz plugin's tabulated mode."""
         return self._render(self._table_bsdf(table), self.seed)
 
+    def render_entry(self, entry) -> np.ndarray:
+        """An archive entry through the ``brdfz`` plugin, as a user renders it."""
+        from ..archive import Archive
+
+        data = Archive([entry]).to_bytes()
+        path = os.path.join(_TABLE_DIR.name, hashlib.sha256(data).hexdigest()[:24] + ".brdfz")
+        if not os.path.exists(path):
+            with open(path, "wb") as f:
+                f.write(data)
+        return self._render({"type": "brdfz", "filename": path}, self.seed)
+
     def render_reference(self, material, flat) -> np.ndarray:
         """The reference (the reconstructions' seed) and, for the noise floor, the same with another seed."""
         from ..bench.render import psnr
@@ -102,7 +115,7 @@ class MitsubaSphere:
         else:
             bsdf = self._table_bsdf(flat)
         ref = self._render(bsdf, self.seed)
-        again = self._render(bsdf, self.seed + 1)
+        again = self._render(bsdf, self.seed + SEEDS)
         self.noise_floor[material.name] = psnr(ref, again, self.sphere.mask)
         if bsdf["type"] == "measured":  # what the MERL-table form of the file alone costs
             table = self._render(self._table_bsdf(flat), self.seed)
