@@ -91,6 +91,8 @@ def bench_material(mat, index: int, total: int, states: list, scenes: list, opti
         if st.method is None:
             continue
         m = st.method
+        if not m.applies(ref):
+            continue
         try:
             m.prepare(ref)
             t0 = time.perf_counter()

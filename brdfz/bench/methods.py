@@ -52,6 +52,7 @@ from ..errors import BrdfzError
 # Modules imported by load_methods(); each registers its methods at import time.
 METHOD_MODULES = (
     "brdfz.bench.npf",
+    "brdfz.bench.nbrdf_peer",
     "brdfz.bench.pca",
     "brdfz.bench.paper",
     "brdfz.bench.ours",
@@ -92,6 +93,11 @@ class Method:
         and persist the state that every material needs and that a worker would otherwise build
         again (a basis fitted on a fixed training set). Default: nothing; workers rebuild the rest
         from the same settings, with the same result."""
+
+    def applies(self, table: MerlTable) -> bool:
+        """Whether the method has anything to say about this material (a peer with released fits of
+        some inputs only): when not, the material gets no row of it."""
+        return True
 
     def encode(self, table: MerlTable) -> Encoded:
         raise NotImplementedError
