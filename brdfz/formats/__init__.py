@@ -1,4 +1,4 @@
-"""Formats in: MERL ``.binary`` and RGL ``.bsdf`` readers (and the MERL writer)."""
+"""Formats in: MERL ``.binary``, RGL ``.bsdf`` and MDL ``.mbsdf`` readers (and the MERL and MDL writers)."""
 
 from __future__ import annotations
 
@@ -9,17 +9,19 @@ from ..errors import FormatError, UnsupportedError
 
 
 def sniff_format(path: str, head: bytes) -> str:
-    """'merl' or 'rgl' from the first bytes (and the extension as a tie-breaker)."""
+    """'merl', 'rgl' or 'mbsdf' from the first bytes (and the extension as a tie-breaker)."""
     if head.startswith(b"tensor_file\0"):
         return "rgl"
+    if head.startswith(b"NVIDIA ARC MBSDF") or path.lower().endswith(".mbsdf"):
+        return "mbsdf"  # an .mbsdf without its magic line is reported as such, not as a bad MERL table
     if path.lower().endswith(".binary") or len(head) >= 12:
         return "merl"
-    raise FormatError("unrecognized input format (expected MERL .binary or RGL .bsdf)", path)
+    raise FormatError("unrecognized input format (expected MERL .binary, RGL .bsdf or MDL .mbsdf)", path)
 
 
 def load_observations(path: str, data: bytes | None = None) -> Observations:
     """Any supported input -> observations at its own sampling pattern (no resampling)."""
-    from . import merl, rgl
+    from . import mbsdf, merl, rgl
 
     if data is None:
         with open(path, "rb") as f:
@@ -28,6 +30,8 @@ def load_observations(path: str, data: bytes | None = None) -> Observations:
     name = os.path.splitext(os.path.basename(path))[0] if path != "-" else "stdin"
     if kind == "rgl":
         obs = rgl.RglBsdf.from_bytes(data, path=path).observations()
+    elif kind == "mbsdf":
+        obs = mbsdf.parse_mbsdf(data, path=path).observations()
     else:
         obs = merl.parse_merl(data, path=path).to_observations()
     obs.name = name
