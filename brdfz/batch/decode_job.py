@@ -1,4 +1,5 @@
-"""One entry of ``brdfz decode --all``: decode it into a dense table and write its file."""
+"""One entry of ``brdfz decode --all``: decode it (a dense table, or the entry sampled by a renderer
+format) and write its file."""
 
 from __future__ import annotations
 
@@ -21,13 +22,13 @@ class DecodeJob:
 def decode_job(job: DecodeJob) -> dict:
     from ..api import open as open_archive
     from ..fileio import atomic_output
-    from ..formats.table_output import table_bytes
+    from ..formats.table_output import entry_bytes
 
     if job.archive not in _ARCHIVES:
         _ARCHIVES[job.archive] = open_archive(job.archive)
     t0 = time.perf_counter()
-    table = _ARCHIVES[job.archive][job.entry].merl_table(model=job.model)
+    data = entry_bytes(_ARCHIVES[job.archive][job.entry], job.fmt, model=job.model)
     dt = time.perf_counter() - t0
     with atomic_output(job.target, force=job.force) as f:
-        f.write(table_bytes(table, job.fmt))
+        f.write(data)
     return {"entry": job.entry, "output": job.target, "format": job.fmt, "decode_seconds": round(dt, 4)}

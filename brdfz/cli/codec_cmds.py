@@ -8,7 +8,7 @@ import sys
 import click
 
 from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_MAINNET_DTYPE, DEFAULT_METADATA
-from ..formats.table_output import table_bytes
+from ..formats.table_output import entry_bytes
 from .common import (Progress, emit_json, force_option, jobs_option, json_option, quiet_option, verbose_option,
                      wait_option)
 
@@ -85,7 +85,7 @@ def _default_output(path: str, new_ext: str) -> str:
 def encode(inputs, output, mode, refine, iterations, refine_objective, correction, mainnet_dtype, finetune_steps, fraction, entry_name,
            embed_model, model_path, seed, keep, remove_input, update, jobs, wait, force, quiet, verbose, as_json,
            latent_dtype, metadata_mode, level, max_bytes, target_psnr):
-    """Encode MERL .binary / RGL .bsdf files ('-' = stdin) into .brdfz archives.
+    """Encode MERL .binary / RGL .bsdf / MDL .mbsdf files ('-' = stdin) into .brdfz archives.
 
     A failing input is reported (its name and the reason) and the others are still encoded and
     written; the exit status is then 1. Entries keep the order of INPUTS for any -j.
@@ -274,9 +274,11 @@ def _read(path: str) -> bytes:
               help="Output file ('-' = stdout), or folder with --all.")
 @click.option("-e", "--entry", "entry_names", multiple=True, help="Entry to decode (repeatable).")
 @click.option("-a", "--all", "all_entries", is_flag=True, help="Decode every BRDF entry into a folder.")
-@click.option("--format", "fmt", type=click.Choice(["binary", "npy", "exr"]), default="binary", show_default=True,
+@click.option("--format", "fmt", type=click.Choice(["binary", "npy", "exr", "mbsdf"]), default="binary",
+              show_default=True,
               help="binary: MERL table; npy: float32 (90, 90, 180, 3) f_r, NaN below the horizon; "
-                   "exr: mosaic of theta_h x theta_d slices for viewing.")
+                   "exr: mosaic of theta_h x theta_d slices for viewing; mbsdf: NVIDIA MDL measured BSDF, "
+                   "RGB reflection, 90 theta x 180 phi (docs/mdl.md).")
 @click.option("--model", "model_path", default=None, help="Model folder for latent entries.")
 @jobs_option
 @force_option
@@ -308,7 +310,7 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
     else:
         raise BrdfzError(f"archive holds {len(brdfs)} entries: name one with -e or use --all -o DIR",
                          archive_path)
-    ext = {"binary": ".binary", "npy": ".npy", "exr": ".exr"}[fmt]
+    ext = {"binary": ".binary", "npy": ".npy", "exr": ".exr", "mbsdf": ".mbsdf"}[fmt]
     if len(chosen) > 1 or all_entries:
         folder = output or _default_output(archive_path, "")
         if folder == "-":
@@ -335,10 +337,10 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
         t0 = time.perf_counter()
         with Progress(int(merl_geometric_mask().sum()), f"decoding {e.name}", quiet or e.kind != "latent") as bar:
             # a fresh handle: the table is not kept once written (a library's tables add up)
-            table = arch[e.name].merl_table(model=model_path, progress=bar.update)
+            data = entry_bytes(arch[e.name], fmt, model=model_path, progress=bar.update)
         dt = time.perf_counter() - t0
         with atomic_output(t, force=force) as f:
-            f.write(table_bytes(table, fmt))
+            f.write(data)
         rows.append({"entry": e.name, "output": t, "format": fmt, "decode_seconds": round(dt, 4)})
     if as_json:
         emit_json(rows)

@@ -1,13 +1,26 @@
-"""A decoded table as the bytes of one output file: a MERL ``.binary``, a float32 ``.npy`` of f_r, or
-an EXR mosaic of theta_h x theta_d slices for viewing (what ``brdfz decode --format`` writes).
+"""An entry as the bytes of one output file (what ``brdfz decode --format`` writes): from its decoded
+table a MERL ``.binary``, a float32 ``.npy`` of f_r, or an EXR mosaic of theta_h x theta_d slices for
+viewing; from the entry itself the renderer formats, which sample it on their own grids (MDL
+``.mbsdf``, ``brdfz.formats.mbsdf``).
 
-Below the command layer so that the decode workers (``brdfz.batch``) and the command share it."""
+Below the command layer so that the decode workers (``brdfz.batch``) and the command share it:
+both call :func:`entry_bytes`."""
 
 from __future__ import annotations
 
 import io
 
 import numpy as np
+
+
+def entry_bytes(entry, fmt: str, model: str | None = None, progress=None) -> bytes:
+    """The output file of ``entry`` (a :class:`brdfz.api.Entry`) in ``fmt``; ``model`` and ``progress``
+    as for ``Entry.merl_table`` (a latent entry's decoder copy, a callable counting decoded bins)."""
+    if fmt == "mbsdf":
+        from .mbsdf import entry_mbsdf_bytes
+
+        return entry_mbsdf_bytes(entry, model=model, progress=progress)
+    return table_bytes(entry.merl_table(model=model, progress=progress), fmt)
 
 
 def table_bytes(table, fmt: str) -> bytes:
