@@ -4,7 +4,7 @@ format) and write its file."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 _ARCHIVES: dict = {}  # archive path -> brdfz.api.Archive, read once per worker
 
@@ -17,6 +17,7 @@ class DecodeJob:
     fmt: str
     model: str | None
     force: bool
+    options: dict = field(default_factory=dict)  # the format's own settings (entry_bytes)
 
 
 def decode_job(job: DecodeJob) -> dict:
@@ -27,7 +28,7 @@ def decode_job(job: DecodeJob) -> dict:
     if job.archive not in _ARCHIVES:
         _ARCHIVES[job.archive] = open_archive(job.archive)
     t0 = time.perf_counter()
-    data = entry_bytes(_ARCHIVES[job.archive][job.entry], job.fmt, model=job.model)
+    data = entry_bytes(_ARCHIVES[job.archive][job.entry], job.fmt, model=job.model, options=job.options)
     dt = time.perf_counter() - t0
     with atomic_output(job.target, force=job.force) as f:
         f.write(data)

@@ -13,9 +13,16 @@ import io
 import numpy as np
 
 
-def entry_bytes(entry, fmt: str, model: str | None = None, progress=None) -> bytes:
+def entry_bytes(entry, fmt: str, model: str | None = None, progress=None, options: dict | None = None) -> bytes:
     """The output file of ``entry`` (a :class:`brdfz.api.Entry`) in ``fmt``; ``model`` and ``progress``
-    as for ``Entry.merl_table`` (a latent entry's decoder copy, a callable counting decoded bins)."""
+    as for ``Entry.merl_table`` (a latent entry's decoder copy, a callable counting decoded bins);
+    ``options``: the format's own settings (bsdf: ``spectral``, ``resolution``)."""
+    if fmt == "bsdf":  # RGL adaptive parameterization, brdfz.formats.rgl_write
+        from .rgl_write import entry_rgl_bytes, parse_resolution
+
+        opts = options or {}
+        return entry_rgl_bytes(entry, parse_resolution(opts.get("resolution")), spectral=bool(opts.get("spectral")),
+                               model=model, progress=progress)
     if fmt == "mbsdf":
         from .mbsdf import entry_mbsdf_bytes
 

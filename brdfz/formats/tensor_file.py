@@ -106,3 +106,40 @@ def parse_tensor_file(data: bytes, path: str = "<bytes>") -> dict:
             arr.flags.writeable = False
         fields[name] = arr
     return fields
+
+
+_CODES = {np.dtype(v).newbyteorder("<") if np.dtype(v).itemsize > 1 else np.dtype(v): k for k, v in DTYPES.items()}
+
+
+def tensor_file_bytes(fields: dict) -> bytes:
+    """The ``tensor_file`` container of ``fields`` ({name: array}, in that order): the inverse of
+    ``parse_tensor_file``. Arrays are written little-endian, C-order, each at an offset aligned to
+    8 bytes (readers take the offsets from the header, so the padding is free)."""
+    arrays = []
+    for name, value in fields.items():
+        arr = np.ascontiguousarray(value)
+        dt = arr.dtype.newbyteorder("<") if arr.dtype.itemsize > 1 else arr.dtype
+        if dt not in _CODES:
+            raise ValueError(f"field {name!r}: dtype {arr.dtype} has no tensor_file code")
+        if arr.ndim > MAX_NDIM:
+            raise ValueError(f"field {name!r} has {arr.ndim} dimensions (at most {MAX_NDIM})")
+        raw = name.encode("utf-8")
+        if not raw or len(raw) > 0xFFFF:
+            raise ValueError(f"field name {name!r} must be 1 to 65535 bytes")
+        arrays.append((raw, _CODES[dt], arr.astype(dt, copy=False)))
+    header = HEADER_BYTES + sum(2 + len(raw) + 2 + 1 + 8 + 8 * a.ndim for raw, _, a in arrays)
+    offsets, pos = [], header
+    for _, _, a in arrays:
+        pos = (pos + 7) & ~7
+        offsets.append(pos)
+        pos += a.nbytes
+    out = bytearray(pos)
+    out[:HEADER_BYTES] = MAGIC + struct.pack("<BBI", 1, 0, len(arrays))
+    p = HEADER_BYTES
+    for (raw, code, a), off in zip(arrays, offsets):
+        entry = struct.pack("<H", len(raw)) + raw + struct.pack("<HBQ", a.ndim, code, off) \
+            + struct.pack(f"<{a.ndim}Q", *a.shape)
+        out[p:p + len(entry)] = entry
+        p += len(entry)
+        out[off:off + a.nbytes] = a.tobytes()
+    return bytes(out)

@@ -120,6 +120,32 @@ def pdf_adapter(props, wi):
     return sample_func, pdf_func
 
 
+def measured_adapter(props, wi):
+    """``pdf_adapter`` for Mitsuba's ``measured`` BSDF: a sample also has to lie above the horizon.
+
+    ``measured``'s sample() reports a positive pdf, and a zero weight, for the half vectors that
+    reflect wi below the horizon (1-2% of them), where its pdf() is 0; Mitsuba's own BSDFAdapter
+    instead drops every zero-weight sample, also those where f_r is 0 above the horizon."""
+
+    def context(n):
+        si = dr.zeros(mi.SurfaceInteraction3f, n)
+        si.wi = wi
+        return si, mi.BSDFContext()
+
+    def sample_func(sample, *args):
+        bsdf = mi.load_dict(props)
+        si, ctx = context(dr.width(sample))
+        bs, _ = bsdf.sample(ctx, si, sample[0], mi.Vector2f([sample[1], sample[2]]))
+        return bs.wo, dr.select((bs.pdf > 0) & (bs.wo.z > 0), 1.0, 0.0)
+
+    def pdf_func(wo, *args):
+        bsdf = mi.load_dict(props)
+        si, ctx = context(dr.width(wo))
+        return bsdf.pdf(ctx, si, wo)
+
+    return sample_func, pdf_func
+
+
 def run_chi2(sample_func, pdf_func, ires: int = 64, ires_fine: int | None = None,
              seed: int = 0) -> ChunkedChiSquareTest:
     """Run the test (1,000,000 samples, significance 0.01) on the sphere; ``.passed`` is the result."""
