@@ -274,19 +274,27 @@ def _read(path: str) -> bytes:
               help="Output file ('-' = stdout), or folder with --all.")
 @click.option("-e", "--entry", "entry_names", multiple=True, help="Entry to decode (repeatable).")
 @click.option("-a", "--all", "all_entries", is_flag=True, help="Decode every BRDF entry into a folder.")
-@click.option("--format", "fmt", type=click.Choice(["binary", "npy", "exr", "mbsdf"]), default="binary",
+@click.option("--format", "fmt", type=click.Choice(["binary", "npy", "exr", "mbsdf", "bsdf"]), default="binary",
               show_default=True,
               help="binary: MERL table; npy: float32 (90, 90, 180, 3) f_r, NaN below the horizon; "
                    "exr: mosaic of theta_h x theta_d slices for viewing; mbsdf: NVIDIA MDL measured BSDF, "
-                   "RGB reflection, 90 theta x 180 phi (docs/mdl.md).")
+                   "RGB reflection, 90 theta x 180 phi (docs/mdl.md); bsdf: RGL adaptive-parameterization "
+                   ".bsdf for the measured material of Mitsuba 3 and pbrt-v4 (docs/rgl-bsdf.md).")
+@click.option("--spectral", is_flag=True,
+              help="bsdf: the spectral variant (NAME_spec.bsdf: spectra upsampled from RGB, 360-830 nm) for "
+                   "pbrt-v4 and Mitsuba's spectral variants; needs Mitsuba 3.")
+@click.option("--bsdf-resolution", default=None, metavar="TxNxVxS",
+              help="bsdf: theta_i elevations x ndf nodes x vndf grid x values per elevation (default "
+                   "8x128x128x32, the RGL database's; T or TxS set only those).")
 @click.option("--model", "model_path", default=None, help="Model folder for latent entries.")
 @jobs_option
 @force_option
 @quiet_option
 @verbose_option
 @json_option
-def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs, force, quiet, verbose, as_json):
-    """Decode .brdfz entries into dense 90x90x180 MERL tables ('-' = stdin)."""
+def decode(archive_path, output, entry_names, all_entries, fmt, spectral, bsdf_resolution, model_path, jobs, force,
+           quiet, verbose, as_json):
+    """Decode .brdfz entries into dense 90x90x180 MERL tables ('-' = stdin), or renderer files (--format)."""
     import time
 
     from ..api import open as open_archive
@@ -294,6 +302,17 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
     from ..brdf import merl_geometric_mask
     from ..fileio import atomic_output
 
+    options = {}
+    if fmt == "bsdf":
+        from ..formats.rgl_write import parse_resolution
+
+        try:
+            parse_resolution(bsdf_resolution)
+        except ValueError as e:
+            raise click.BadParameter(str(e), param_hint="--bsdf-resolution") from None
+        options = {"spectral": spectral, "resolution": bsdf_resolution}
+    elif spectral or bsdf_resolution is not None:
+        raise click.UsageError("--spectral and --bsdf-resolution are for --format bsdf")
     arch = open_archive(archive_path)
     brdfs = arch.brdfs()
     if entry_names:
@@ -310,7 +329,8 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
     else:
         raise BrdfzError(f"archive holds {len(brdfs)} entries: name one with -e or use --all -o DIR",
                          archive_path)
-    ext = {"binary": ".binary", "npy": ".npy", "exr": ".exr", "mbsdf": ".mbsdf"}[fmt]
+    ext = {"binary": ".binary", "npy": ".npy", "exr": ".exr", "mbsdf": ".mbsdf",
+           "bsdf": "_spec.bsdf" if spectral else ".bsdf"}[fmt]
     if len(chosen) > 1 or all_entries:
         folder = output or _default_output(archive_path, "")
         if folder == "-":
@@ -325,7 +345,7 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
     if "-" in targets and sys.stdout.isatty():
         raise BrdfzError("refusing to write binary data to a terminal (use -o FILE)")
     if len(chosen) > 1 and archive_path != "-":
-        rows = _decode_many(archive_path, chosen, targets, fmt, model_path, jobs, force, quiet, verbose)
+        rows = _decode_many(archive_path, chosen, targets, fmt, model_path, jobs, force, quiet, verbose, options)
         if as_json:
             emit_json(rows)
         elif not quiet:
@@ -337,7 +357,7 @@ def decode(archive_path, output, entry_names, all_entries, fmt, model_path, jobs
         t0 = time.perf_counter()
         with Progress(int(merl_geometric_mask().sum()), f"decoding {e.name}", quiet or e.kind != "latent") as bar:
             # a fresh handle: the table is not kept once written (a library's tables add up)
-            data = entry_bytes(arch[e.name], fmt, model=model_path, progress=bar.update)
+            data = entry_bytes(arch[e.name], fmt, model=model_path, progress=bar.update, options=options)
         dt = time.perf_counter() - t0
         with atomic_output(t, force=force) as f:
             f.write(data)
@@ -354,14 +374,14 @@ def _safe_filename(name: str) -> str:
     return keep or "entry"
 
 
-def _decode_many(archive_path, chosen, targets, fmt, model_path, jobs, force, quiet, verbose) -> list:
+def _decode_many(archive_path, chosen, targets, fmt, model_path, jobs, force, quiet, verbose, options=None) -> list:
     """Entries decoded in worker processes, each written as it is done (all others still written
     when one fails: the exit status is then 1)."""
     from ..batch.decode_job import DecodeJob, decode_job
     from ..batch.workers import resolve_jobs, run_tasks
     from ..errors import BrdfzError
 
-    tasks = [DecodeJob(archive_path, e.name, t, fmt, model_path, force) for e, t in zip(chosen, targets)]
+    tasks = [DecodeJob(archive_path, e.name, t, fmt, model_path, force, options or {}) for e, t in zip(chosen, targets)]
     rows, failures = [None] * len(tasks), 0
     with Progress(len(tasks), "decoding", quiet) as bar:
         for k, out in enumerate(run_tasks(decode_job, tasks, resolve_jobs(jobs, len(tasks))), 1):
