@@ -30,7 +30,8 @@ from brdfz.archive.storage import stored_form
 from brdfz.bench.envmap import report_envmaps
 from brdfz.bench.render import LitSphere, ReferenceScorer
 from brdfz.bench.runner import Material
-from brdfz.codec import EncodeSettings, decode_entry, encode_observations
+from brdfz.codec import EncodeSettings, encode_observations
+from brdfz.runtime.entry_table import decode_entry
 from brdfz.formats import load_observations
 from brdfz.runtime.mainnet.convert import ConvertSettings, convert_entry
 from brdfz.runtime.model import NPRuntime

@@ -71,7 +71,7 @@ def stored_values(arc: Archive) -> np.ndarray:
 
 
 def decoded(data: bytes) -> np.ndarray:
-    from brdfz.codec import decode_entry
+    from brdfz.runtime.entry_table import decode_entry
 
     t = decode_entry(Archive.from_bytes(data).entries[0])
     return t.rgb[t.valid].astype(np.float64)

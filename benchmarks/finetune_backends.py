@@ -24,12 +24,12 @@ import numpy as np  # noqa: E402
 
 from brdfz.runtime.mainnet.finetune import finetune_layers  # noqa: E402
 from brdfz.runtime.mainnet.input_fit import side_by_side  # noqa: E402
-from brdfz.runtime.mainnet.network import DEFAULT_WIDTHS, init_layers  # noqa: E402
+from brdfz.mainnet import DEFAULT_WIDTHS, init_layers  # noqa: E402
 
 
 def _points(n: int):
     from brdfz.corpus.analytic import analytic_table
-    from brdfz.features import angle_features, map_values
+    from brdfz.mainnet import mainnet_features as angle_features, map_values
 
     obs = analytic_table("ggx-red-plastic").to_observations()
     idx = np.random.default_rng(0).choice(len(obs), size=n, replace=False)

@@ -29,7 +29,8 @@ from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
 from brdfz.formats.merl import read_merl  # noqa: E402
 from brdfz.model.import_npbrdf import int8_decoder  # noqa: E402
-from brdfz.runtime.model import NPRuntime, run_decoder, table_from_mapped  # noqa: E402
+from brdfz.runtime.model import NPRuntime, run_decoder  # noqa: E402
+from brdfz.runtime.table import table_from_mapped  # noqa: E402
 from brdfz.runtime.session import make_session  # noqa: E402
 
 
@@ -51,7 +52,7 @@ def main():
     for sess in [rt._decoder, *sessions.values()]:
         sess.run(["y"], {"x": x0, "z": np.zeros((1, 7), np.float32)})
     for k in (int(v) for v in args.strides.split(",")):
-        from brdfz.runtime.model import phi_stride_plan
+        from brdfz.runtime.phi_stride import phi_stride_plan
 
         phi_stride_plan(k)
     rows = []

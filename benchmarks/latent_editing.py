@@ -403,7 +403,7 @@ SWEEP = (-0.5, -0.2, 0.2, 0.5)
 def trait_sweep(arc, space):
     """Diagnostic: the same 25 cases at other amounts (a negative amount expects the opposite sign)."""
     from brdfz.edit.measure import measure
-    from brdfz.edit.space import entry_decoding
+    from brdfz.archive.correction import entry_decoding
 
     out = {}
     for amount in SWEEP:
@@ -422,7 +422,7 @@ def trait_sweep(arc, space):
 
 def trait_table(arc, space):
     from brdfz.edit.measure import measure
-    from brdfz.edit.space import entry_decoding
+    from brdfz.archive.correction import entry_decoding
 
     rows = []
     for m in TRAIT_MATERIALS:

@@ -99,7 +99,7 @@ def main(argv=None):
         sec["total_encode"] = time.perf_counter() - te
         row = {"name": name, "set": "rgl" if rgl else "nbrdf", "seconds": {k: round(v, 3) for k, v in sec.items()},
                "check_psnr": choice.scores, "kept": choice.name, "psnr": {}}
-        from brdfz.runtime.model import table_from_mapped
+        from brdfz.runtime.table import table_from_mapped
 
         for zname in ("encoder", "refined"):
             z = choice.candidates[zname][0]

@@ -49,7 +49,7 @@ def point_errors(archive, entry, n=200_000, seed=0):
     t_direct = time.perf_counter() - t0
     out = {"pairs": n, "direct_kind": direct.kind, "direct_eval_s": round(t_direct, 3)}
     t0 = time.perf_counter()
-    from brdfz.codec import decode_entry
+    from brdfz.runtime.entry_table import decode_entry
     from brdfz.render.material import TableBrdf
 
     table = decode_entry(entry, archive)

@@ -65,7 +65,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from brdfz.archive import Archive, MainnetEntry
-    from brdfz.archive.mainnet import DEFAULT_WIDTHS, mainnet_features, random_layers
+    from brdfz.mainnet import DEFAULT_WIDTHS, mainnet_features, random_layers
     from brdfz.geometry import dirs_to_rusinkiewicz
     from brdfz.runtime.mainnet import decode_mainnet_table, mainnet_eval_onnx
     from brdfz.runtime.mainnet.decode import _stored_from_mapped32

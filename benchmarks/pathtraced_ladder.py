@@ -81,7 +81,7 @@ def encode_entries(path: str, name: str, cache: str, fresh: bool, log) -> dict:
 
 def energy_of_entry(path: str) -> dict:
     from brdfz.archive import LatentEntry, read_archive
-    from brdfz.codec import runtime_for
+    from brdfz.runtime.entry_table import runtime_for
     from brdfz.runtime import plausible
 
     arch = read_archive(path)

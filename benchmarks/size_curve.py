@@ -48,7 +48,8 @@ def material_row(job):
     set_name, name, path, levels, pca_path, ks = job
     from brdfz.bench.render import ReferenceScorer
     from brdfz.bench.runner import Material
-    from brdfz.codec import EncodeSettings, decode_entry
+    from brdfz.codec import EncodeSettings
+    from brdfz.runtime.entry_table import decode_entry
     from brdfz.formats import load_observations
     from brdfz.levels import encode_level, entry_bytes, get_level, observations_table
     from brdfz.runtime.model import NPRuntime

@@ -24,7 +24,8 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from brdfz.codec import EncodeSettings, decode_entry, encode_observations  # noqa: E402
+from brdfz.codec import EncodeSettings, encode_observations  # noqa: E402
+from brdfz.runtime.entry_table import decode_entry  # noqa: E402
 from brdfz.corpus.cache import cache_dir  # noqa: E402
 from brdfz.formats.merl import read_merl  # noqa: E402
 from brdfz.runtime.model import NPRuntime  # noqa: E402

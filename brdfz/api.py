@@ -9,8 +9,8 @@ encode new ones, edit the archive and save it.
     lib.add(brdfz.encode("steel.bsdf"))
     lib.save()                          # back into library.brdfz, under its lock
 
-Everything here is a thin layer over ``brdfz.archive`` (the format), ``brdfz.codec`` (encoding and
-decoding) and ``brdfz.render.material`` (evaluation at directions); errors are those of
+Everything here is a thin layer over ``brdfz.archive`` (the format), ``brdfz.codec`` (encoding),
+``brdfz.runtime.entry_table`` (decoding) and ``brdfz.render.material`` (evaluation at directions); errors are those of
 :mod:`brdfz.errors` and :mod:`brdfz.archive.errors`, each naming the file or entry at fault.
 """
 
@@ -74,7 +74,7 @@ class Entry:
         ``progress`` (a callable taking a count of bins) follows a latent decode."""
         if self._table is not None and model is None:
             return self._table
-        from .codec import decode_entry
+        from .runtime.entry_table import decode_entry
 
         self._require_brdf("decode")
         table = decode_entry(self.raw, self._archive, load_model(model) if model else None, progress=progress)
@@ -232,19 +232,13 @@ def open(path) -> Archive:  # noqa: A001 - brdfz.open, as in gzip.open and zipfi
     return Archive(read_archive(path), path=None if path == "-" else path)
 
 
-_RUNTIMES: dict = {}
-
-
 def load_model(model: str | None = None, mode: str = "latent"):
     """The model :func:`encode` uses, loaded once per process (loading an ONNX model takes a while;
     pipelines encode many inputs): a shipped model's name or a model folder, or ``None`` for
     ``mode``'s default. A missing or broken model raises :class:`~brdfz.errors.ModelError`."""
-    from .runtime.model import NPRuntime, default_model
+    from .runtime.model import load_model as load
 
-    key = model or default_model(mode)
-    if key not in _RUNTIMES:
-        _RUNTIMES[key] = NPRuntime(key)
-    return _RUNTIMES[key]
+    return load(model, mode)
 
 
 def _observations(source, name: str | None, filename: str | None) -> tuple[Observations, str]:

@@ -1,4 +1,5 @@
-"""Encode inputs into archive entries and decode entries into tables: the library under the CLI."""
+"""Encode inputs into archive entries: the library under ``brdfz encode`` (entries back into tables:
+``brdfz.runtime.entry_table``)."""
 
 from __future__ import annotations
 
@@ -8,11 +9,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .archive.correction import correction_block
 from .archive.storage import DEFAULT_MAINNET_DTYPE
-from .brdf import MerlTable, Observations
-from .errors import BrdfzError, ModelError
+from .brdf import Observations
+from .errors import BrdfzError
 from .runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS
-from .runtime.model import NPRuntime, observation_arrays
+from .runtime.model import NPRuntime
 from .runtime.refine import OBJECTIVES, RefineSettings
 
 
@@ -253,80 +255,9 @@ def encode_prepared(obs: Observations, runtime: NPRuntime, settings: EncodeSetti
     return result
 
 
-def correction_block(correction, mean_cos_input: bool):
-    """The entry's correction block (kind, values) for a latent+ correction and/or the mean-cos form."""
-    from .archive.entries import CORRECTION_GAIN_OFFSET, CORRECTION_MEAN_COS
-
-    kind = (CORRECTION_GAIN_OFFSET if correction is not None else 0) | (CORRECTION_MEAN_COS if mean_cos_input else 0)
-    if not kind:
-        return None
-    return kind, (np.asarray(correction, np.float32) if correction is not None else np.zeros(0, np.float32))
-
-
-def entry_decoding(entry) -> tuple:
-    """(gain/offset values or None, mean_cos_input) of a latent entry's correction block."""
-    from .archive.entries import CORRECTION_GAIN_OFFSET, CORRECTION_MEAN_COS, CORRECTION_SIZES
-
-    corr = getattr(entry, "correction", None)
-    if corr is None:
-        return None, False
-    kind, values = corr
-    if kind not in CORRECTION_SIZES:
-        raise BrdfzError(f"entry {entry.name!r}: unknown correction kind {kind}")
-    return (np.asarray(values, np.float32) if kind & CORRECTION_GAIN_OFFSET else None), bool(kind & CORRECTION_MEAN_COS)
-
-
 def _rounded_errors(metadata: dict) -> dict:
     """Error estimates to 4 significant digits: informative, and a few bytes instead of 18 digits.
 
     Applied before the entry is built because entries keep their own copy of the metadata.
     """
     return dict(metadata, errors={k: float(f"{v:.4g}") for k, v in metadata["errors"].items()})
-
-
-def decode_entry(entry, archive=None, runtime: NPRuntime | None = None, progress=None) -> MerlTable:
-    """A latent or mainnet entry -> the dense MERL table (missing = below the horizon)."""
-    from .archive import LatentEntry, MainnetEntry
-
-    if isinstance(entry, MainnetEntry):
-        from .runtime.mainnet import decode_mainnet_table
-
-        return decode_mainnet_table(entry.layers, name=entry.name)
-    if isinstance(entry, LatentEntry):
-        runtime = runtime or runtime_for(entry, archive)
-        if not entry.matches_model(runtime.sha256):  # format 2.0 stores a 16-byte model ID
-            raise ModelError(
-                f"entry {entry.name!r} needs model {entry.model_name} ({bytes(entry.model_hash).hex()[:16]}), "
-                f"but {runtime.name} ({runtime.sha256.hex()[:16]}) is loaded")
-        correction, mean_cos_input = entry_decoding(entry)
-        return runtime.decode_table(entry.z, name=entry.name, progress=progress, mean_cos_input=mean_cos_input,
-                                    correction=correction, residual=entry.residual_layers)
-    raise BrdfzError(f"entry {getattr(entry, 'name', '?')!r} is not a decodable BRDF entry")
-
-
-_RUNTIMES: dict = {}
-
-
-def runtime_for(entry, archive=None) -> NPRuntime:
-    """The runtime whose decoder hash matches a latent entry: embedded in the archive, or shipped."""
-    key = bytes(entry.model_id)  # the first 16 bytes of the model's SHA-256
-    if key in _RUNTIMES:
-        return _RUNTIMES[key]
-    if archive is not None:
-        for m in archive.models():
-            if bytes(m.sha256)[:16] == key:
-                from .runtime.embedded import EmbeddedDecoder
-
-                _RUNTIMES[key] = EmbeddedDecoder(m)
-                return _RUNTIMES[key]
-    from .runtime.model import shipped_models
-
-    for folder, sha in shipped_models().items():
-        if bytes.fromhex(sha)[:16] == key:
-            rt = NPRuntime(folder)
-            if bytes(rt.sha256)[:16] == key:  # the manifest's hash is the file's
-                _RUNTIMES[key] = rt
-                return rt
-    raise ModelError(
-        f"entry {entry.name!r} was encoded with model {entry.model_name or '(unnamed)'} ({key.hex()[:16]}); "
-        f"no shipped model ({', '.join(shipped_models())}) has that decoder and the archive embeds none")

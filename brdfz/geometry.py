@@ -78,3 +78,17 @@ def cos_terms(theta_h, theta_d, phi_d):
     a = np.cos(theta_h) * np.cos(theta_d)
     b = np.sin(theta_h) * np.sin(theta_d) * np.cos(phi_d)
     return a - b, a + b
+
+
+MEAN_COS_FLOOR = 1e-3
+
+
+def mean_cosine(cos_i, cos_o):
+    """max((cos theta_i + cos theta_o) / 2, 0.001): the mean cosine of spec correction kind 2, the
+    form f_r * mc in which the released NP model learned RGL/EPFL materials."""
+    return np.clip(0.5 * (cos_i + cos_o), MEAN_COS_FLOOR, None)
+
+
+def mean_cos(theta_h, theta_d, phi_d):
+    """:func:`mean_cosine` at Rusinkiewicz angles."""
+    return mean_cosine(*cos_terms(theta_h, theta_d, phi_d))

@@ -28,14 +28,16 @@ from __future__ import annotations
 import json
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from .errors import BrdfzError
+from .mainnet import DEFAULT_WIDTHS, param_count
 from .runtime.plausible import ImplausibleError
 from .runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS as STEPS
-from .runtime.mainnet.input_fit import check_psnr_of_layers, observations_table  # noqa: F401 (the levels' API)
-from .runtime.mainnet.network import DEFAULT_WIDTHS
+from .runtime.mainnet.input_fit import check_psnr_of_layers  # noqa: F401 (the levels' API)
+from .runtime.mainnet.sampling import observations_table  # noqa: F401 (the levels' API)
 from .runtime.mainnet.resize import resize_layers  # noqa: F401 (the levels' API)
 from .runtime.mainnet.residual_fit import RESIDUAL_DTYPE, RESIDUAL_STEPS, RESIDUAL_WIDTHS
 
@@ -51,8 +53,6 @@ class Level:
 
     @property
     def params(self) -> int:
-        from .runtime.mainnet.network import param_count
-
         return param_count(self.widths) if self.kind in ("mainnet", "residual") else 0
 
 
@@ -66,6 +66,7 @@ LEVELS = (
 )
 LEVEL_NAMES = tuple(lv.name for lv in LEVELS)
 DEFAULT_LEVEL = "tiny"  # brdfz encode's default stays the latent entry
+LATENT_DIM = 7  # the shipped models' latent dimension (what the size of a latent level is counted with)
 
 
 def get_level(name: str) -> Level:
@@ -106,31 +107,30 @@ def entry_bytes(entry, metadata_mode: str = "compact", latent_dtype: str | None 
 
 
 def predicted_bytes(level: Level, name: str = "brdf") -> int:
-    """Estimate of a one-entry file's bytes for ``level`` (a mainNet payload is fixed by topology
-    and dtype up to how well it compresses; the latent entry's estimate is its largest form)."""
-    from .archive import Archive, MainnetEntry
-    from .archive.storage import stored_form
-    from .runtime.mainnet.network import init_layers
+    """Bytes of a one-entry file of ``level`` before it is encoded (the format's arithmetic, spec
+    section 18; the default compact metadata and unnamed model). The latent entry in its largest
+    form (a gain/offset correction); a network's payload frame as zstd stores random normal weights
+    of its topology and dtype, which compress about as little as fitted ones (the encoder checks the
+    real entry's bytes against a budget anyway)."""
+    from .archive.sizes import header_size, latent_body_size, mainnet_body_size, record_size
 
-    if level.kind == "latent":
-        return 112 + len(name.encode())  # 7 float16 + correction block + compact check scores
+    if level.kind == "mainnet":  # compact metadata: mainnet_mapped_rmse and check_psnr
+        return header_size() + record_size(name, 2, mainnet_body_size(level.widths, _payload_frame(level)))
+    residual = mainnet_body_size(level.widths, _payload_frame(level)) if level.kind == "residual" else 0
+    body = latent_body_size(LATENT_DIM, correction_values=6, residual_body=residual)
+    return header_size(model_names=[""]) + record_size(name, 1, body)  # compact metadata: check_psnr
+
+
+@lru_cache(maxsize=None)
+def _payload_frame(level: Level) -> int:
+    """zstd frame bytes of a payload of ``level``'s topology and dtype holding random normal weights."""
+    from .archive import MainnetEntry
+    from .archive.frames import compress
+
     rng = np.random.default_rng(0)
-    if level.kind == "residual":  # the latent's largest form (a gain/offset correction, two scores)
-        from .archive import LatentEntry
-
-        net = MainnetEntry(name, [(rng.standard_normal(W.shape).astype(np.float32),
-                                   rng.standard_normal(b.shape).astype(np.float32))
-                                  for W, b in init_layers(level.widths, 0)], level.dtype)
-        e = LatentEntry(name, rng.standard_normal(7), bytes(16), "", {"errors": {"check_psnr": 50.0,
-                        "encoder_check_psnr": 45.0}}, dtype="float16", correction=(1, np.full(6, 0.1)),
-                        residual=net)
-        return len(Archive([stored_form(e)]).to_bytes())
-    # Random normal weights and biases: they compress about as little as fitted ones (the archive
-    # compresses payloads); the encoder checks the real entry's bytes against a budget anyway.
-    layers = [(rng.standard_normal(W.shape).astype(np.float32), rng.standard_normal(b.shape).astype(np.float32))
-              for W, b in init_layers(level.widths, 0)]
-    e = MainnetEntry(name, layers, level.dtype, {"errors": {"mainnet_mapped_rmse": 0.01, "check_psnr": 50.0}})
-    return len(Archive([stored_form(e)]).to_bytes())
+    layers = [(rng.standard_normal((a, b)).astype(np.float32), rng.standard_normal(b).astype(np.float32))
+              for a, b in zip(level.widths[:-1], level.widths[1:])]
+    return len(compress(MainnetEntry("brdf", layers, level.dtype).quantized_bytes))
 
 
 def levels_within(max_bytes: int, name: str = "brdf") -> list[Level]:
@@ -138,16 +138,11 @@ def levels_within(max_bytes: int, name: str = "brdf") -> list[Level]:
     return [lv for lv in LEVELS if predicted_bytes(lv, name) <= max_bytes]
 
 
-_MAINNET_RUNTIME: dict = {}
-
-
 def _mainnet_runtime():
     """The shipped mainnet-mode model (its hyperNet starts the default topology's fit)."""
-    from .runtime.model import NPRuntime, default_model
+    from .runtime.model import load_model
 
-    if "rt" not in _MAINNET_RUNTIME:
-        _MAINNET_RUNTIME["rt"] = NPRuntime(default_model("mainnet"))
-    return _MAINNET_RUNTIME["rt"]
+    return load_model(mode="mainnet")
 
 
 def encode_level(obs, level: Level, runtime, settings, source_file: str = "", name: str | None = None,
@@ -193,7 +188,7 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
     (``choice_renders``, as the mainNet levels are chosen) come out best, or ``latent`` itself when
     no residual renders better than none."""
     from .archive import LatentEntry, MainnetEntry
-    from .codec import entry_decoding
+    from .archive.correction import entry_decoding
     from .runtime.mainnet.input_fit import check_renders, choice_renders, side_by_side
     from .runtime.mainnet.residual_fit import fit_residual, residual_targets, sample_targets
     from .runtime.plausible import input_albedo, latent_check
@@ -232,19 +227,18 @@ def residual_scores(runtime, latent, renders, nets) -> list[float]:
     """The CHECK score (``renders``: ``input_fit.check_renders`` or ``choice_renders``) of the latent
     entry ``latent`` with each residual network of ``nets`` (None: without one), as spec section
     7.1 decodes it; the decoder is evaluated once for all of them."""
-    from .codec import entry_decoding
-    from .features import angle_features
-    from .runtime.mainnet.network import residual_eval_numpy
+    from .archive.correction import entry_decoding
+    from .mainnet import mainnet_features, residual_eval
     from .runtime.refine import PointDecoder
 
     correction, mean_cos = entry_decoding(latent)
     decoder = PointDecoder(runtime, *renders.angles, mean_cos)
     y = decoder.mapped(latent.z)
-    x = angle_features(*renders.angles)
+    x = mainnet_features(*renders.angles)
     out = []
     for net in nets:
         with np.errstate(all="ignore"):
-            v = renders.score(decoder.fr(y if net is None else y + residual_eval_numpy(net, x), correction))
+            v = renders.score(decoder.fr(y if net is None else y + residual_eval(net, x), correction))
         out.append(float(v) if np.isfinite(v) else float("-inf"))
     return out
 

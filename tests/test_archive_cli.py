@@ -14,8 +14,8 @@ import pytest
 from click.testing import CliRunner
 
 from brdfz.archive import Archive, LatentEntry, MainnetEntry, ModelEntry, read_archive, write_archive
-from brdfz.archive.mainnet import random_layers
 from brdfz.cli.main import main
+from brdfz.mainnet import random_layers
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LIBRARY = os.path.join(ROOT, "spec", "vectors", "golden", "library.brdfz")

@@ -20,16 +20,18 @@ from brdfz.archive import (
     MAGIC, METADATA_SCHEMA, Archive, ArchiveError, BadMagicError, ChecksumError, CompressionError,
     EntryNotFoundError, InvalidEntryError, InvalidFieldError, LatentEntry, LimitError, MainnetEntry,
     MetadataError, ModelEntry, ModelHashError, ReservedBitError, TrailingDataError, TruncatedError,
-    UnknownKindError, UnsupportedVersionError, entry_size, mainnet_brdf, mainnet_eval, mainnet_features,
-    map_output, name_problem, read_archive, unmap_output, write_archive,
+    UnknownKindError, UnsupportedVersionError, entry_size, name_problem, read_archive, write_archive,
 )
 from brdfz.archive import layout as L
 from brdfz.archive.entries import UnknownEntry
-from brdfz.archive.codec import encode_archive, encode_archive_v1
-from brdfz.archive.mainnet import (
-    DEFAULT_WIDTHS, dequantize_int8, int8_scale, param_count, quantize_int8, random_layers, residual_eval,
-)
 from brdfz.archive.metadata import SchemaViolation, decode_metadata, encode_metadata, validate_metadata
+from brdfz.archive.v1 import encode_archive_v1
+from brdfz.archive.v2 import encode_archive
+from brdfz.archive.weights import dequantize_int8, int8_scale, quantize_int8
+from brdfz.mainnet import (
+    DEFAULT_WIDTHS, mainnet_brdf, mainnet_eval, mainnet_features, map_output, param_count, random_layers,
+    residual_eval, unmap_output,
+)
 from brdfz.errors import BrdfzError, FormatError, OutputExistsError
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -26,10 +26,11 @@ from hypothesis import strategies as st
 from brdfz.archive import (
     Archive, ArchiveError, ChecksumError, LatentEntry, MainnetEntry, ModelEntry, name_problem,
 )
-from brdfz.archive.codec import compress, encode_archive_v1
+from brdfz.archive.frames import compress
+from brdfz.archive.v1 import encode_archive_v1
 from brdfz.archive.entries import UnknownEntry
-from brdfz.archive.mainnet import random_layers
 from brdfz.archive.metadata import SchemaViolation, decode_metadata, encode_metadata
+from brdfz.mainnet import random_layers
 
 SCALE = float(os.environ.get("BRDFZ_HYPOTHESIS_SCALE", "1"))
 VEC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "spec", "vectors")
@@ -603,7 +604,7 @@ def test_every_bit_flip_in_payload_is_a_checksum_error():
 
 def test_a_1_0_archive_naming_one_model_twice_reads_with_one_name_and_rewrites_stably():
     """1.0 names the model in every entry; 2.0 once. Found by the structural fuzz test (a flipped name byte)."""
-    from brdfz.archive.codec import encode_archive_v1
+    from brdfz.archive.v1 import encode_archive_v1
 
     h = hashlib.sha256(b"one model").digest()
     v1 = encode_archive_v1([LatentEntry("a", [0.5, 1.0], h, "np-a"), LatentEntry("b", [1.5, 2.0], h, "np-b")])

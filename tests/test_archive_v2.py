@@ -16,13 +16,14 @@ from click.testing import CliRunner
 from brdfz.archive import (
     Archive, InvalidEntryError, LatentEntry, MainnetEntry, ModelEntry, read_archive, write_archive,
 )
-from brdfz.archive.codec import encode_archive_v1
+from brdfz.archive.v1 import encode_archive_v1
 from brdfz.archive.compact import COMPACT_KEYS, compact_metadata, decode_compact, encode_compact, is_compact
-from brdfz.archive.mainnet import decode_weights, encode_weights, payload_size, random_layers
+from brdfz.archive.weights import decode_weights, encode_weights, payload_size
 from brdfz.archive.sizes import archive_costs, entry_cost, header_costs, standalone_size
 from brdfz.archive.storage import DEFAULT_LATENT_DTYPE, stored_form
 from brdfz.archive.varint import VarintError, decode_varint, encode_varint
 from brdfz.cli.main import cli
+from brdfz.mainnet import random_layers
 
 VEC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "spec", "vectors")
 SHA = hashlib.sha256(b"a model").digest()

@@ -9,7 +9,7 @@ import pytest
 from brdfz.archive import LatentEntry, MainnetEntry, read_archive
 from brdfz.bench.envmap import default_envmap
 from brdfz.bench.render import LitSphere, ReferenceScorer
-from brdfz.codec import decode_entry
+from brdfz.runtime.entry_table import decode_entry
 
 
 def brdfz(*args, input=None):

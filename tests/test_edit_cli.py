@@ -146,7 +146,7 @@ def test_mix_of_three_entries_of_a_library_with_weights(work):
 
 
 def test_mix_refuses_mainnet_entries_and_other_models(work):
-    from brdfz.archive.mainnet import random_layers
+    from brdfz.mainnet import random_layers
 
     mn = work / "mainnet.brdfz"
     write_archive(Archive([MainnetEntry("net", random_layers(seed=3), "float16")]), str(mn), force=True)
@@ -270,7 +270,7 @@ def test_near_orders_by_latent_distance_and_renders(work):
     arc = read_archive(str(lib))
     twin = LatentEntry("twin-of-red", arc["ggx-red-plastic"].z, arc["ggx-red-plastic"].model_hash,
                        arc["ggx-red-plastic"].model_name)
-    from brdfz.archive.mainnet import random_layers
+    from brdfz.mainnet import random_layers
 
     big = Archive(list(arc.entries) + [twin, MainnetEntry("net", random_layers(seed=1), "float16")])
     write_archive(big, str(work / "big.brdfz"), force=True)
@@ -314,7 +314,7 @@ def test_info_reports_the_directional_albedo(work):
     assert e["albedo_max"] is None and "nowhere-model" in e["albedo_unavailable"]
     # an embedded model ONNX Runtime cannot load: still described, the energy says why it is missing
     from brdfz.archive import ModelEntry
-    from brdfz.archive.mainnet import random_layers
+    from brdfz.mainnet import random_layers
 
     fake = ModelEntry("fake", b"not an onnx graph" * 4)
     broken = work / "broken.brdfz"
@@ -329,7 +329,7 @@ def test_info_reports_the_directional_albedo(work):
 
 def test_mix_and_edit_keep_how_entries_decode(work):
     """Correction blocks (gain/offset, the mean-cosine form of RGL inputs) travel with the latents."""
-    from brdfz.codec import correction_block, entry_decoding
+    from brdfz.archive.correction import correction_block, entry_decoding
     from brdfz.edit.mix import edit_entry, mix_entries
 
     s, a = space_and_entry(work / "lambert-white.brdfz")

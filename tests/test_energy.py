@@ -7,7 +7,7 @@ import pytest
 from brdfz.render import energy
 from brdfz.render.sampler import SamplerSettings, TabulatedSampler
 from brdfz.runtime import plausible
-from brdfz.runtime.mainnet.network import init_layers
+from brdfz.mainnet import init_layers
 
 from conftest import need_shared
 

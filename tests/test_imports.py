@@ -111,5 +111,5 @@ def test_the_graph_sees_relative_lazy_and_submodule_imports(tmp_path):
 
 def test_every_module_of_brdfz_is_in_the_graph():
     graph = import_graph()
-    assert "brdfz.archive.codec" in graph and "brdfz.edit.mix" in graph
-    assert "brdfz.archive.codec" in graph["brdfz.archive.container"]
+    assert "brdfz.archive.v1" in graph and "brdfz.edit.mix" in graph
+    assert "brdfz.archive.v1" in graph["brdfz.archive.container"]

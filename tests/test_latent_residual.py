@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from brdfz.archive import Archive, InvalidEntryError, LatentEntry, MainnetEntry
-from brdfz.archive.codec import encode_archive_v1
+from brdfz.archive.v1 import encode_archive_v1
 from brdfz.archive.entries import CORRECTION_RESIDUAL
 from brdfz.archive.storage import stored_form
 from brdfz.brdf import MERL_SCALE, merl_geometric_mask
-from brdfz.features import map_values
+from brdfz.mainnet import map_values
 
 Z = np.array([0.3, -0.2, 0.1, 0.05, -0.4, 0.2, 0.0], np.float32)
 GAIN_OFFSET = np.array([0.05, -0.1, 0.02, 0.1, -0.2, 0.05], np.float32)
@@ -84,7 +84,7 @@ def runtime():
 
 
 def test_decode_adds_the_residual_to_the_decoders_mapped_output(runtime):
-    from brdfz.codec import decode_entry
+    from brdfz.runtime.entry_table import decode_entry
 
     r = np.array([0.25, -0.5, 0.125], np.float32)
     plain = latent(model_hash=runtime.sha256[:16])
@@ -122,10 +122,10 @@ def test_an_rgl_files_samples_fit_targets_its_measured_values(runtime):
     import os
 
     import brdfz
-    from brdfz.features import angle_features
+    from brdfz.mainnet import mainnet_features as angle_features
     from brdfz.formats import load_observations
     from brdfz.runtime.mainnet.residual_fit import sample_targets
-    from brdfz.runtime.model import mean_cos
+    from brdfz.geometry import mean_cos
 
     obs = load_observations(os.path.join(os.path.dirname(brdfz.__file__), "demo", "aurora_white_rgb.bsdf"))
     ok = np.all(np.isfinite(obs.rgb), axis=1)

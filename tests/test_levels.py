@@ -15,7 +15,7 @@ from click.testing import CliRunner
 from brdfz.archive import LatentEntry, MainnetEntry, read_archive
 from brdfz.cli.main import cli
 from brdfz.levels import LEVELS, entry_bytes, get_level, level_of_entry, predicted_bytes, resize_layers
-from brdfz.runtime.mainnet.network import DEFAULT_WIDTHS, init_layers, mainnet_eval_numpy
+from brdfz.mainnet import DEFAULT_WIDTHS, init_layers, mainnet_eval as mainnet_eval_numpy
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_resize_widens_exactly_and_prunes_to_shape():
 
 
 def test_level_small_is_the_latent_with_a_residual_network_and_info_shows_it(work, tmp_path):
-    from brdfz.codec import decode_entry
+    from brdfz.runtime.entry_table import decode_entry
     from brdfz.formats.merl import read_merl
 
     src = work / "ggx-red-plastic.binary"

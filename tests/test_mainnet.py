@@ -6,14 +6,18 @@ import numpy as np
 import pytest
 
 from brdfz.archive import MainnetEntry, entry_size
-from brdfz.archive.mainnet import encode_weights
+from brdfz.archive.weights import encode_weights
 from brdfz.corpus.analytic import ANALYTIC_MATERIALS
-from brdfz.features import angle_features, map_values
 from brdfz.geometry import cos_terms
+from brdfz.mainnet import (
+    DEFAULT_WIDTHS, flatten_layers, init_layers, mainnet_eval, mainnet_features as angle_features, map_values,
+    param_count, unflatten_params,
+)
 from brdfz.runtime import mainnet as M
 from brdfz.runtime.mainnet import decode as MD, encode as ME
 from brdfz.brdf import merl_geometric_mask
-from brdfz.runtime.model import merl_grid_features, table_from_mapped
+from brdfz.runtime.grid import merl_grid_features
+from brdfz.runtime.table import table_from_mapped
 
 
 def analytic_points(name: str, n: int, seed: int = 0):
@@ -33,18 +37,18 @@ def random_layers(widths, seed, dtype=np.float32):
 
 
 def test_default_widths_are_the_papers():
-    assert M.DEFAULT_WIDTHS == (4, 16, 32, 32, 16, 3)
-    assert M.param_count(M.DEFAULT_WIDTHS) == 2259
+    assert DEFAULT_WIDTHS == (4, 16, 32, 32, 16, 3)
+    assert param_count(DEFAULT_WIDTHS) == 2259
 
 
 def test_flat_order_is_the_storage_order():
-    layers = random_layers(M.DEFAULT_WIDTHS, 0)
-    flat = M.flatten_layers(layers)
+    layers = random_layers(DEFAULT_WIDTHS, 0)
+    flat = flatten_layers(layers)
     assert np.array_equal(flat, np.frombuffer(encode_weights(layers, "float32"), "<f4"))
-    back = M.unflatten_params(flat[None], M.DEFAULT_WIDTHS)
+    back = unflatten_params(flat[None], DEFAULT_WIDTHS)
     assert all(np.array_equal(W, W2) and np.array_equal(b, b2) for (W, b), (W2, b2) in zip(layers, back))
     with pytest.raises(Exception, match="parameters"):
-        M.unflatten_params(flat[:-1], M.DEFAULT_WIDTHS)
+        unflatten_params(flat[:-1], DEFAULT_WIDTHS)
 
 
 def test_gradient_matches_finite_differences(rng):
@@ -67,13 +71,13 @@ def test_gradient_matches_finite_differences(rng):
                 t[i] = old
                 num[i] = (lp - lm) / (2 * eps)
             np.testing.assert_allclose(g, num, rtol=1e-5, atol=1e-9)
-    pred = M.mainnet_eval_numpy(layers, x)
+    pred = mainnet_eval(layers, x)
     assert loss == pytest.approx(np.sum(w[:, None] * (pred - y) ** 2) / (3 * w.sum()))
 
 
 def test_gradient_matches_torch(rng):
     torch = pytest.importorskip("torch")
-    layers = random_layers(M.DEFAULT_WIDTHS, 2)
+    layers = random_layers(DEFAULT_WIDTHS, 2)
     x = rng.random((500, 4)).astype(np.float32)
     y = rng.random((500, 3)).astype(np.float32) * 3
     w = (rng.random(500) + 0.5).astype(np.float32)
@@ -93,28 +97,28 @@ def test_gradient_matches_torch(rng):
 
 def test_finetune_reduces_the_error_numpy():
     x, y = analytic_points("ggx-red-plastic", 6000)
-    start = M.init_layers(seed=0, y_mean=y.mean(0))
+    start = init_layers(seed=0, y_mean=y.mean(0))
     before = M.mapped_rmse(start, x, y)
     tuned, hist = M.finetune_layers(start, x, y, 80, batch=2048, backend="numpy")
     assert len(hist) == 80 and hist[-1] < 0.5 * hist[0]
     assert M.mapped_rmse(tuned, x, y) < 0.5 * before
     again, _ = M.finetune_layers(start, x, y, 80, batch=2048, backend="numpy")
-    assert M.flatten_layers(again).tobytes() == M.flatten_layers(tuned).tobytes()  # deterministic
+    assert flatten_layers(again).tobytes() == flatten_layers(tuned).tobytes()  # deterministic
 
 
 def test_backends_agree():
     pytest.importorskip("torch")
     x, y = analytic_points("beckmann-gray-rough", 3000, seed=1)
-    start = M.init_layers(seed=3, y_mean=y.mean(0))
+    start = init_layers(seed=3, y_mean=y.mean(0))
     a, ha = M.finetune_layers(start, x, y, 25, batch=1024, backend="numpy", qat_dtype="float16")
     b, hb = M.finetune_layers(start, x, y, 25, batch=1024, backend="torch", qat_dtype="float16")
     np.testing.assert_allclose(ha, hb, rtol=2e-3)
-    np.testing.assert_allclose(M.flatten_layers(a), M.flatten_layers(b), atol=2e-3)
+    np.testing.assert_allclose(flatten_layers(a), flatten_layers(b), atol=2e-3)
 
 
 @pytest.mark.parametrize("dtype", ["float16", "int8"])
 def test_quantization_is_what_the_archive_stores(dtype):
-    layers = random_layers(M.DEFAULT_WIDTHS, 4)
+    layers = random_layers(DEFAULT_WIDTHS, 4)
     q = M.quantize_layers(layers, dtype)
     entry = MainnetEntry("q", q, dtype)
     for (W, b), (W2, b2) in zip(q, entry.stored_layers()):
@@ -127,14 +131,14 @@ def test_onnx_equals_numpy():
     for widths in [(4, 3), (4, 16, 32, 32, 16, 3), (4,) + (8,) * 7 + (3,)]:
         layers = random_layers(widths, len(widths))
         a = M.mainnet_eval_onnx(layers, x)
-        b = M.mainnet_eval_numpy(layers, x)
+        b = mainnet_eval(layers, x)
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6 * float(np.abs(b).max()))
 
 
 def test_decode_table_equals_numpy_evaluation():
-    layers = random_layers(M.DEFAULT_WIDTHS, 5)
+    layers = random_layers(DEFAULT_WIDTHS, 5)
     table = M.decode_mainnet_table(layers, name="t")
-    ref = table_from_mapped(M.mainnet_eval_numpy(layers, merl_grid_features()))
+    ref = table_from_mapped(mainnet_eval(layers, merl_grid_features()))
     assert table.name == "t"
     assert np.array_equal(table.valid, ref.valid)
     v = ref.valid
@@ -147,12 +151,12 @@ def test_decode_table_marks_float32_overflow_missing():
     """y grows with theta_d up to 12: f_r overflows float32 above y ~ 6.63 (spec section 10)."""
     layers = [(np.array([[0, 0, 0], [12, 12, 12], [0, 0, 0], [0, 0, 0]], np.float32), np.zeros(3, np.float32))]
     table = M.decode_mainnet_table(layers)
-    y = M.mainnet_eval_numpy(layers, merl_grid_features())[:, 0]
+    y = mainnet_eval(layers, merl_grid_features())[:, 0]
     stored = table.stored[merl_geometric_mask()]
     assert np.all(stored[y > 6.7] == -1.0) and np.count_nonzero(y > 6.7) > 1000
     ok = y < 5.5  # f_r up to 2.7e5 /sr: float32 mapping within 1.1e-5 relative of float64
     with np.errstate(over="ignore"):
-        ref = table_from_mapped(M.mainnet_eval_numpy(layers, merl_grid_features())).stored[merl_geometric_mask()]
+        ref = table_from_mapped(mainnet_eval(layers, merl_grid_features())).stored[merl_geometric_mask()]
     assert np.all(stored[ok] > 0)
     np.testing.assert_allclose(stored[ok], ref[ok], rtol=2e-5)
 
@@ -200,14 +204,14 @@ def test_quantized_continuation_keeps_the_best_rendering_checkpoint(monkeypatch)
     monkeypatch.setattr(Q, "QAT_STEPS", 40)
     monkeypatch.setattr(Q, "CHECKPOINT_EVERY", 10)
     x, y = analytic_points("ggx-gold", 6000, seed=4)
-    start, _ = M.finetune_layers(M.init_layers(seed=1, y_mean=y.mean(0)), x, y, 150, batch=2048, qat_dtype="float16")
+    start, _ = M.finetune_layers(init_layers(seed=1, y_mean=y.mean(0)), x, y, 150, batch=2048, qat_dtype="float16")
     w = np.ones(x.shape[0], np.float32)
     seen = []
     xe, ye = analytic_points("ggx-gold", 3000, seed=5)  # held out
 
     def score(layers):  # stands in for the renders: the error on the red channel only
         seen.append(layers)
-        return -float(np.sqrt(np.mean((M.mainnet_eval_numpy(layers, xe)[:, 0] - ye[:, 0]) ** 2)))
+        return -float(np.sqrt(np.mean((mainnet_eval(layers, xe)[:, 0] - ye[:, 0]) ** 2)))
 
     error = Q.mapped_error(xe, ye)
     best, index = Q.quantized_continuation(start, x, y, w, "mixed8", 0, score, error)
@@ -220,7 +224,7 @@ def test_quantized_continuation_keeps_the_best_rendering_checkpoint(monkeypatch)
     # training through the rounding beats rounding the float16 fit after the fact
     assert index > 0 and error(best) < 0.9 * error(seen[0])
     again, index2 = Q.quantized_continuation(start, x, y, w, "mixed8", 0, None, error)
-    assert index2 == int(np.argmin(errors)) and M.flatten_layers(again).tobytes() == M.flatten_layers(seen[index2]).tobytes()
+    assert index2 == int(np.argmin(errors)) and flatten_layers(again).tobytes() == flatten_layers(seen[index2]).tobytes()
 
 
 def test_choose_takes_the_best_rank_sum():
@@ -236,11 +240,11 @@ def test_choose_takes_the_best_rank_sum():
 
 def test_unusable_hypernet_output_falls_back_to_a_generic_start(monkeypatch):
     x, y = analytic_points("ggx-gold", 4000, seed=2)
-    wild = [(W * 1e6, b * 1e6) for W, b in random_layers(M.DEFAULT_WIDTHS, 6)]  # float16 overflows
+    wild = [(W * 1e6, b * 1e6) for W, b in random_layers(DEFAULT_WIDTHS, 6)]  # float16 overflows
     monkeypatch.setattr(ME, "hypernet_layers", lambda runtime, z: wild)
     layers, info = M.mainnet_from_latent(None, np.zeros(7, np.float32), x, y, _Settings())
     assert info["finetune_from_hypernet"] == 0 and "hypernet_mapped_rmse" not in info
-    assert np.all(np.isfinite(M.flatten_layers(layers))) and info["mainnet_mapped_rmse"] < 1.0
+    assert np.all(np.isfinite(flatten_layers(layers))) and info["mainnet_mapped_rmse"] < 1.0
 
 
 def test_decode_pipeline_failure_is_raised_not_swallowed(monkeypatch):
@@ -253,5 +257,5 @@ def test_decode_pipeline_failure_is_raised_not_swallowed(monkeypatch):
 
     monkeypatch.setattr(MD, "_stored_from_mapped32", broken)
     with pytest.raises(MemoryError, match="simulated"):
-        M.decode_mainnet_table(random_layers(M.DEFAULT_WIDTHS, 5), threads=2)
+        M.decode_mainnet_table(random_layers(DEFAULT_WIDTHS, 5), threads=2)
     assert len(calls) == 1  # the first failure stops the mapping work

@@ -13,11 +13,14 @@ pytest.importorskip("onnx")
 from brdfz.brdf import Observations  # noqa: E402
 from brdfz.corpus.analytic import ANALYTIC_MATERIALS  # noqa: E402
 from brdfz.errors import BrdfzError, ModelError  # noqa: E402
-from brdfz.features import angle_features, map_values  # noqa: E402
+from brdfz.mainnet import (  # noqa: E402
+    DEFAULT_WIDTHS, flatten_layers, mainnet_eval, mainnet_features as angle_features, map_values, unflatten_params,
+)
 from brdfz.model.data import Material  # noqa: E402
 from brdfz.model.np import NPConfig  # noqa: E402
 from brdfz.runtime import mainnet as M  # noqa: E402
-from brdfz.runtime.model import NPRuntime, merl_grid_features  # noqa: E402
+from brdfz.runtime.grid import merl_grid_features  # noqa: E402
+from brdfz.runtime.model import NPRuntime  # noqa: E402
 
 TINY = NPConfig(enc_widths=(32, 32, 16), agg_widths=(16,), dec_widths=(64, 64))
 NAMES = ("ggx-red-plastic", "beckmann-gray-rough", "lambert-terracotta")
@@ -78,7 +81,7 @@ def test_initial_hypernet_output_is_a_live_mainnet():
     assert y.shape == (3, 100, 3) and float((y > 0).float().mean()) > 0.5
     # batched torch forward == numpy evaluation of the unflattened parameters
     x = torch.rand(1, 50, 4)
-    ref = M.mainnet_eval_numpy(M.unflatten_params(p[:1].detach().numpy()), x[0].numpy())
+    ref = mainnet_eval(unflatten_params(p[:1].detach().numpy()), x[0].numpy())
     np.testing.assert_allclose(mainnet_forward(p[:1], x)[0].detach().numpy(), ref, rtol=1e-5, atol=1e-6)
 
 
@@ -126,15 +129,15 @@ def test_mainnet_from_latent_is_deterministic_and_improves(tiny):
     a, info = M.mainnet_from_latent(rt, z, x, y, Settings())
     b, _ = M.mainnet_from_latent(rt, z, x, y, Settings())
     c, _ = M.mainnet_from_latent(rt, z, x, y, Settings(seed=1))
-    assert M.flatten_layers(a).tobytes() == M.flatten_layers(b).tobytes()
-    assert M.flatten_layers(a).tobytes() != M.flatten_layers(c).tobytes()
+    assert flatten_layers(a).tobytes() == flatten_layers(b).tobytes()
+    assert flatten_layers(a).tobytes() != flatten_layers(c).tobytes()
     assert info["mainnet_mapped_rmse"] < info["hypernet_mapped_rmse"]
     assert all(isinstance(v, float) and np.isfinite(v) for v in info.values())
     # what is returned is already what the archive stores in that dtype
-    assert np.array_equal(M.flatten_layers(M.quantize_layers(a, "float16")), M.flatten_layers(a))
+    assert np.array_equal(flatten_layers(M.quantize_layers(a, "float16")), flatten_layers(a))
     # no fine-tuning: the hyperNet output itself, rounded
     h, info0 = M.mainnet_from_latent(rt, z, x, y, Settings(steps=0))
-    assert np.array_equal(M.flatten_layers(h), M.flatten_layers(M.quantize_layers(M.hypernet_layers(rt, z), "float16")))
+    assert np.array_equal(flatten_layers(h), flatten_layers(M.quantize_layers(M.hypernet_layers(rt, z), "float16")))
     assert info0["mainnet_mapped_rmse"] == info0["hypernet_mapped_rmse"]
 
 
@@ -159,7 +162,8 @@ def test_hypernet_of_another_decoder_is_refused(tiny, tmp_path):
 
 def test_encode_and_decode_a_mainnet_entry(tiny):
     from brdfz.archive import MainnetEntry, entry_size
-    from brdfz.codec import EncodeSettings, decode_entry, encode_observations
+    from brdfz.codec import EncodeSettings, encode_observations
+    from brdfz.runtime.entry_table import decode_entry
 
     rt = NPRuntime(tiny["folder"])
     o = observations("beckmann-gray-rough", 6000, seed=7)
@@ -167,7 +171,7 @@ def test_encode_and_decode_a_mainnet_entry(tiny):
         res = encode_observations(o, rt, EncodeSettings(mode="mainnet", refine=False, finetune_steps=20,
                                                         mainnet_dtype=dtype))
         e = res.entry
-        assert isinstance(e, MainnetEntry) and e.widths == M.DEFAULT_WIDTHS and e.dtype == dtype
+        assert isinstance(e, MainnetEntry) and e.widths == DEFAULT_WIDTHS and e.dtype == dtype
         assert e.metadata["errors"]["mainnet_mapped_rmse"] <= e.metadata["errors"]["hypernet_mapped_rmse"]
         assert entry_size(e) <= limit
     table = decode_entry(e)
@@ -239,7 +243,7 @@ def test_dense_interpolant_points_cover_what_the_observations_leave_out(tiny):
     for dense in (False, True):
         o.interpolant = fn if dense else None
         e = encode_observations(o, rt, EncodeSettings(mode="mainnet", refine=False, finetune_steps=300)).entry
-        errs[dense] = float(np.sqrt(np.mean((M.mainnet_eval_numpy(e.stored_layers(), grid[far]) - truth) ** 2)))
+        errs[dense] = float(np.sqrt(np.mean((mainnet_eval(e.stored_layers(), grid[far]) - truth) ** 2)))
     assert errs[True] < 0.5 * errs[False], errs
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from brdfz.runtime.mainnet import input_fit
-from brdfz.runtime.mainnet.network import DEFAULT_WIDTHS, widths_of
+from brdfz.mainnet import DEFAULT_WIDTHS, widths_of
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DEMO_RGL = os.path.join(HERE, "..", "brdfz", "demo", "aurora_white_rgb.bsdf")

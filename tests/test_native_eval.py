@@ -58,7 +58,7 @@ def requantized(tmp_path_factory):
 
 
 def _reference(layers, theta_h, theta_d, phi_d) -> np.ndarray:
-    from brdfz.archive.mainnet import mainnet_eval, mainnet_features, unmap_output
+    from brdfz.mainnet import mainnet_eval, mainnet_features, unmap_output
 
     return unmap_output(mainnet_eval(layers, mainnet_features(theta_h, theta_d, phi_d)))
 
@@ -107,7 +107,7 @@ def test_random_directions_match_the_python_reference(native, requantized):
 
 @pytest.fixture(scope="module")
 def merl_grid():
-    from brdfz.archive.mainnet import mainnet_features
+    from brdfz.mainnet import mainnet_features
     from brdfz.brdf import merl_geometric_mask, merl_grid_angles
 
     th, td, pd = (a.ravel() for a in merl_grid_angles())
@@ -117,7 +117,7 @@ def merl_grid():
 
 @pytest.mark.slow
 def test_every_merl_bin_matches_the_python_reference(native, requantized, merl_grid):
-    from brdfz.archive.mainnet import mainnet_eval, unmap_output
+    from brdfz.mainnet import mainnet_eval, unmap_output
 
     data, entries = requantized
     x, valid = merl_grid

@@ -49,7 +49,8 @@ def main():
     from brdfz.bench.envmap import report_envmaps
     from brdfz.bench.render import LitSphere, lookup_values, psnr
     from brdfz.bench.runner import Material
-    from brdfz.codec import EncodeSettings, decode_entry, encode_observations
+    from brdfz.codec import EncodeSettings, encode_observations
+    from brdfz.runtime.entry_table import decode_entry
     from brdfz.formats import load_observations
     from brdfz.runtime.model import NPRuntime
 

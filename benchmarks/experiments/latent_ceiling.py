@@ -51,7 +51,8 @@ from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere  # noqa: E402
 from brdfz.geometry import cos_terms  # noqa: E402
 from brdfz.runtime.guard import FIT, GenericRenders, sphere_set  # noqa: E402
-from brdfz.runtime.model import NPRuntime, grid_mean_cos  # noqa: E402
+from brdfz.runtime.grid import grid_mean_cos  # noqa: E402
+from brdfz.runtime.model import NPRuntime  # noqa: E402
 
 NPZ = os.path.join(os.path.dirname(HERE), "..", "shared", "data", "npbrdf", "npbrdf_reference.npz")
 FIT_LIGHTS = 512

@@ -26,7 +26,8 @@ from brdfz.bench.render import LitSphere, ReferenceScorer
 from brdfz.bench.runner import Material
 from brdfz.codec import EncodeSettings, choose_latent
 from brdfz.formats import load_observations
-from brdfz.runtime.model import NPRuntime, table_from_mapped
+from brdfz.runtime.model import NPRuntime
+from brdfz.runtime.table import table_from_mapped
 
 orig_env = guard._environment
 def env2(name):

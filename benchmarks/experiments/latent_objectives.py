@@ -43,7 +43,9 @@ from brdfz.bench.render import LitSphere  # noqa: E402
 from brdfz.brdf import merl_geometric_mask  # noqa: E402
 from brdfz.geometry import cos_terms  # noqa: E402
 from brdfz.runtime.guard import FIT, GenericRenders, bin_angles, reference_at_bins  # noqa: E402
-from brdfz.runtime.model import NPRuntime, grid_mean_cos, phi_stride_plan  # noqa: E402
+from brdfz.runtime.grid import grid_mean_cos  # noqa: E402
+from brdfz.runtime.model import NPRuntime  # noqa: E402
+from brdfz.runtime.phi_stride import phi_stride_plan  # noqa: E402
 
 POINT_BINS = 30000
 OBJECTIVES = ("fit", "point", "grid", "fit+grid")

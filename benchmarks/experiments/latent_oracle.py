@@ -42,7 +42,8 @@ from latent_inputs import latent_input  # noqa: E402
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere  # noqa: E402
 from brdfz.runtime.guard import FIT, GenericRenders, sphere_set  # noqa: E402
-from brdfz.runtime.model import NPRuntime, table_from_mapped  # noqa: E402
+from brdfz.runtime.model import NPRuntime  # noqa: E402
+from brdfz.runtime.table import table_from_mapped  # noqa: E402
 from brdfz.runtime.refine import PointDecoder, fit_correction, lm  # noqa: E402
 
 FIT_RESOLUTION, FIT_LIGHTS = 32, 512

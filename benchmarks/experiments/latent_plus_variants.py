@@ -44,7 +44,9 @@ from brdfz.bench.render import LitSphere  # noqa: E402
 from brdfz.brdf import merl_bin_centres, merl_geometric_mask  # noqa: E402
 from brdfz.geometry import cos_terms  # noqa: E402
 from brdfz.runtime.guard import CHECK, FIT, GenericRenders  # noqa: E402
-from brdfz.runtime.model import NPRuntime, grid_mean_cos, phi_stride_plan  # noqa: E402
+from brdfz.runtime.grid import grid_mean_cos  # noqa: E402
+from brdfz.runtime.model import NPRuntime  # noqa: E402
+from brdfz.runtime.phi_stride import phi_stride_plan  # noqa: E402
 from brdfz.runtime.refine import PointDecoder, fit_correction, lm  # noqa: E402
 
 HALF_PI = np.pi / 2

@@ -22,7 +22,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from brdfz.archive.mainnet import quantize_int8, quantize_int8_columns  # noqa: E402
+from brdfz.archive.weights import quantize_int8, quantize_int8_columns  # noqa: E402
 from brdfz.bench.envmap import report_envmaps  # noqa: E402
 from brdfz.bench.render import LitSphere, lookup_values, psnr  # noqa: E402
 from brdfz.codec import EncodeSettings, encode_observations  # noqa: E402

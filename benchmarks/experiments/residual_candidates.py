@@ -27,7 +27,9 @@ def row(name, path):
     from brdfz.archive import LatentEntry, MainnetEntry
     from brdfz.bench.render import ReferenceScorer
     from brdfz.bench.runner import Material
-    from brdfz.codec import EncodeSettings, decode_entry, entry_decoding
+    from brdfz.archive.correction import entry_decoding
+    from brdfz.codec import EncodeSettings
+    from brdfz.runtime.entry_table import decode_entry
     from brdfz.formats import load_observations
     from brdfz.levels import encode_level, get_level, observations_table, residual_scores
     from brdfz.runtime.mainnet.input_fit import choice_renders

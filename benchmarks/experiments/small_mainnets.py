@@ -41,7 +41,8 @@ def parse_nets(text):
 def row(set_name, name, path, nets):
     from brdfz.bench.render import ReferenceScorer
     from brdfz.bench.runner import Material
-    from brdfz.codec import EncodeSettings, decode_entry
+    from brdfz.codec import EncodeSettings
+    from brdfz.runtime.entry_table import decode_entry
     from brdfz.formats import load_observations
     from brdfz.levels import Level, encode_level, entry_bytes
     from brdfz.runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS

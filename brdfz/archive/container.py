@@ -8,11 +8,45 @@ import sys
 from ..errors import BrdfzError
 from ..fileio import atomic_output
 from . import layout as L
-from .codec import decode_archive, encode_archive, entry_size
 from .entries import ENTRY_TYPES, LatentEntry, MainnetEntry, ModelEntry, UnknownEntry
-from .errors import EntryNotFoundError, InvalidEntryError, LimitError
+from .errors import (
+    ArchiveError, BadMagicError, EntryNotFoundError, InvalidEntryError, LimitError, TruncatedError,
+    UnsupportedVersionError,
+)
+from .records import Decoded
+from .v1 import decode_v1
+from .v2 import decode_v2, encode_archive, entry_size
 
 _MISSING = object()
+
+
+def decode_archive(data, path: str = "<bytes>") -> Decoded:
+    """Decode a file of any version this reader reads (1.x: ``v1``, 2.x: ``v2``); an ArchiveError
+    names ``path``."""
+    try:
+        return _decode(memoryview(data).cast("B"))
+    except ArchiveError as e:
+        if e.path is None:
+            e.path = path
+            e.args = (f"{path}: {e.message}",)
+        raise
+
+
+def _decode(mv: memoryview) -> Decoded:
+    n = len(mv)
+    if n > L.MAX_FILE_SIZE:
+        raise LimitError(f"file is {n} bytes, the limit is {L.MAX_FILE_SIZE}")
+    k = min(n, len(L.MAGIC))
+    if bytes(mv[:k]) != L.MAGIC[:k]:
+        raise BadMagicError("not a brdfz archive (bad magic number)", offset=0)
+    if n < 10:
+        raise TruncatedError(f"truncated file header ({n} of {L.FILE_HEADER_SIZE} bytes)", offset=n)
+    major, minor = mv[8], mv[9]
+    if major not in L.READ_MAJORS:
+        raise UnsupportedVersionError(
+            f"unsupported version {major}.{minor} (this reader reads versions 1.x and 2.x)", offset=8
+        )
+    return decode_v2(mv) if major == 2 else decode_v1(mv)
 
 
 class Archive:

@@ -14,26 +14,19 @@ import numpy as np
 
 from . import layout as L
 from .errors import InvalidEntryError
-from .mainnet import (
-    F16, I8_COLUMNS, MIXED_DTYPES, decode_weights, encode_weights, mixed_tensor_kinds, param_count, quantize_int8,
+from ..mainnet import param_count
+from .metadata import SchemaViolation, encode_metadata
+from .weights import (
+    F16, I8_COLUMNS, MIXED_DTYPES, decode_weights, encode_weights, mixed_tensor_kinds, quantize_int8,
     quantize_int8_columns,
 )
-from .metadata import SchemaViolation, encode_metadata
 
 
 def name_problem(name) -> str | None:
     """Why ``name`` is not a valid entry name (spec "Entry names"), or None."""
-    if not isinstance(name, str):
-        return "not a string"
-    try:
-        raw = name.encode("utf-8")
-    except UnicodeEncodeError:
-        return "not encodable as UTF-8"
-    if not 1 <= len(raw) <= L.MAX_NAME_BYTES:
-        return f"{len(raw)} bytes long (1 to {L.MAX_NAME_BYTES} allowed)"
-    for ch in name:
-        if unicodedata.category(ch) == "Cc":
-            return f"control character U+{ord(ch):04X}"
+    why = text_problem(name, L.MAX_NAME_BYTES)
+    if why:
+        return why
     if "\\" in name:
         return "backslash"
     if name.startswith("/"):
@@ -45,7 +38,7 @@ def name_problem(name) -> str | None:
 
 
 def text_problem(s, limit: int) -> str | None:
-    """Model names: UTF-8, 1..limit bytes, no control characters."""
+    """Why ``s`` is not a valid model (or entry) name: UTF-8, 1..limit bytes, no control characters."""
     if not isinstance(s, str):
         return "not a string"
     try:

@@ -1,7 +1,7 @@
-"""What the 1.x and 2.x codecs share (spec/FORMAT.md): the entry record being decoded, the decoded
-file, and the bodies both versions lay out alike (mainNet, embedded model, unknown optional kinds; the
-1.x latent). The version-specific parts live in codec.py (1.x, and the dispatch on Version_Major) and
-v2.py (2.x); both import this module, neither imports the other's internals.
+"""What the 1.x and 2.x readers and writers share (spec/FORMAT.md): the entry record being decoded,
+the decoded file, and the bodies both versions lay out alike (mainNet, embedded model, unknown
+optional kinds; the 1.x latent). The version-specific parts live in v1.py and v2.py (the dispatch on
+Version_Major in container.py); both import this module, neither imports the other.
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from .entries import (
 )
 from .errors import InvalidEntryError, InvalidFieldError, LimitError, ModelHashError, UnknownKindError
 from .frames import compress, frame_header
-from .mainnet import decode_weights, payload_size
 from .metadata import encode_metadata
+from .weights import decode_weights, payload_size
 
 _U16 = struct.Struct("<H")
 MAX_PAYLOAD = 4 * L.MAX_PARAMS + 8 * L.MAX_LAYERS  # the largest mainNet payload (float32)

@@ -20,12 +20,13 @@ from .lock import DEFAULT_WAIT_SECONDS, library_lock
 
 METADATA_MODES = ("compact", "full")
 DEFAULT_METADATA = "compact"
-# The mainNet storage brdfz encode writes: mixed8 (Dtype 5), 2,514 payload bytes against float16's
-# 4,518, within 0.3 dB of float16's renders on average over the 19 RGL files and 40 NBRDF tables
-# (benchmarks/mainnet_quantization.py; README "mainNet storage").
+# The mainNet storage brdfz encode writes: mixed8 (Dtype 5), about half float16's payload and
+# rendering about as well after its quantization-aware fit (docs/research.md, "mainNet storage").
 DEFAULT_MAINNET_DTYPE = "mixed8"
+# Every mainNet Dtype of the spec, in the order ``--dtype`` lists them.
+MAINNET_DTYPES = ("float16", "mixed8", "mixed", "int8", "float32")
 
-__all__ = ["DEFAULT_LATENT_DTYPE", "DEFAULT_METADATA", "DEFAULT_WAIT_SECONDS", "LATENT_DTYPES", "METADATA_MODES",
+__all__ = ["DEFAULT_LATENT_DTYPE", "DEFAULT_METADATA", "DEFAULT_WAIT_SECONDS", "LATENT_DTYPES", "MAINNET_DTYPES", "METADATA_MODES",
            "save_archive", "stored_form", "update_library"]
 
 

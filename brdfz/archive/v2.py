@@ -112,6 +112,24 @@ def encode_archive_v2(entries) -> tuple[bytes, int]:
     return b"".join(parts), len(head) + L.CHECK_SIZE
 
 
+def encode_archive(entries) -> bytes:
+    """A canonical format 2.0 file of ``entries`` (what brdfz writes)."""
+    return encode_archive_v2(entries)[0]
+
+
+def encode_entry(entry) -> bytes:
+    """The 2.0 entry record without its Entry_Check (in an archive whose model table starts with the
+    entry's model; JSON metadata goes to the file header's metadata block, not here)."""
+    models = {entry.model_id: 0} if isinstance(entry, LatentEntry) else {}
+    return encode_record(entry, models)[0]
+
+
+def entry_size(entry) -> int:
+    """Bytes the entry's record takes in a 2.0 archive (header, name, compact metadata, body, check);
+    shared header costs (model table, metadata block) are in :mod:`brdfz.archive.sizes`."""
+    return len(encode_entry(entry)) + L.CHECK_SIZE
+
+
 def header_bytes(table, metas, n_entries: int) -> bytes:
     """The 2.0 file header without its Header_Check: fixed part, counts, model table, metadata block."""
     block, flags = b"", 0

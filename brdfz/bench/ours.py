@@ -74,7 +74,7 @@ class _Ours(Method):
         return dict(v.to_dict(), energy_ok=v.energy_ok)
 
     def decode(self, encoded: Encoded) -> MerlTable:
-        from ..codec import decode_entry
+        from ..runtime.entry_table import decode_entry
 
         return decode_entry(encoded.payload, runtime=self.runtime)
 

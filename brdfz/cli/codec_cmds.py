@@ -7,8 +7,9 @@ import sys
 
 import click
 
-from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_MAINNET_DTYPE, DEFAULT_METADATA
+from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_MAINNET_DTYPE, DEFAULT_METADATA, MAINNET_DTYPES
 from ..formats.table_output import entry_bytes
+from ..levels import LEVEL_NAMES
 from .common import (Progress, emit_json, force_option, jobs_option, json_option, quiet_option, verbose_option,
                      wait_option)
 
@@ -40,13 +41,13 @@ def _default_output(path: str, new_ext: str) -> str:
 @click.option("--correction/--no-correction", default=None,
               help="latent+ (latent mode's default): also store a 12-byte per-channel gain/offset correction "
                    "when it renders better. --no-correction: a plain latent entry.")
-@click.option("--dtype", "mainnet_dtype", type=click.Choice(["float16", "mixed8", "mixed", "int8", "float32"]), default=DEFAULT_MAINNET_DTYPE,
+@click.option("--dtype", "mainnet_dtype", type=click.Choice(MAINNET_DTYPES), default=DEFAULT_MAINNET_DTYPE,
               show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=1500, show_default=True,
               help="mainnet and the levels small to max: Adam steps of each candidate fit (the highlight fit to "
                    "the input's table; for an RGL file also the fit to its samples; the one whose CHECK "
                    "renders are best is stored). 0: the hyperNet's network (small: the latent alone).")
-@click.option("--level", type=click.Choice(["tiny", "small", "default", "large", "max"]), default=None,
+@click.option("--level", type=click.Choice(LEVEL_NAMES), default=None,
               help="Size knob (docs/size-knob.md): tiny = the latent entry (~80 B + shared decoder), small = "
                    "that entry plus a residual network on its decoder's output (~380 B), default / large / max = "
                    "standalone mainNets of about 2.5 / 8.5 / 16 KB fitted with a highlight-keeping objective. "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ..archive.storage import DEFAULT_MAINNET_DTYPE
+from ..archive.storage import DEFAULT_MAINNET_DTYPE, MAINNET_DTYPES
 from .common import Progress, emit_json, force_option, json_option, quiet_option, verbose_option
 
 
@@ -20,7 +20,7 @@ def register(cli: click.Group) -> None:
               help="Output library ('-' = stdout). Default: LIB itself, rewritten in place (needs -f).")
 @click.option("-e", "--entry", "entry_names", multiple=True,
               help="Convert only this latent entry (repeatable); the others are kept as they are.")
-@click.option("--dtype", type=click.Choice(["float16", "mixed8", "mixed", "int8", "float32"]),
+@click.option("--dtype", type=click.Choice(MAINNET_DTYPES),
               default=DEFAULT_MAINNET_DTYPE, show_default=True, help="mainnet weight storage.")
 @click.option("--finetune-steps", type=click.IntRange(0, 100000), default=None,
               help="Fine-tuning steps on the latent's table (default 1000).")

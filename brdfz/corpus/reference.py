@@ -18,7 +18,7 @@ import numpy as np
 
 from ..brdf import MerlTable
 from ..errors import BrdfzError
-from ..geometry import cos_terms
+from ..geometry import cos_terms, mean_cosine
 
 REFERENCE_ENV = "BRDFZ_REFERENCE"
 DEFAULT_LOCATIONS = ("../shared/data/npbrdf/npbrdf_reference.npz",)
@@ -108,8 +108,7 @@ class ReferenceModel:
         ci, co = cos_terms(theta_h, theta_d, phi_d)
         f[(ci <= 0) | (co <= 0)] = 0.0
         if is_epfl(name):
-            mean_cos = np.clip(0.5 * (ci + co), 1e-3, None)
-            f = f / mean_cos[:, None]
+            f = f / mean_cosine(ci, co)[:, None]
         return f
 
     def table(self, name: str, progress=None, fraction: float = 1.0) -> MerlTable:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .space import entry_decoding
+from ..archive.correction import entry_decoding
 
 
 def mix_latents(latents, weights) -> np.ndarray:

@@ -68,7 +68,7 @@ def _entry_kwargs(like, correction=None, mean_cos: bool = False, block=None) -> 
     if getattr(like, "dtype", None) not in (None, "float32"):
         kw["dtype"] = like.dtype
     if block is None and (correction is not None or mean_cos):
-        from ..codec import correction_block
+        from ..archive.correction import correction_block
 
         block = correction_block(correction, mean_cos)
     if block is not None:

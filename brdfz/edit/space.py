@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..archive.correction import entry_decoding
 from ..errors import BrdfzError, ModelError
-from ..geometry import cos_terms
+from ..geometry import cos_terms, mean_cosine
 
 CHUNK = 1 << 13  # 8,192 points: the fastest batch of the 400-wide decoder here (cache)
 
@@ -32,21 +33,11 @@ def model_label(entry) -> str:
     return entry.model_name or f"model {model_key(entry).hex()}"
 
 
-def entry_decoding(entry) -> tuple:
-    """(correction values or None, mean_cos) of a latent entry, as ``brdfz decode`` applies them."""
-    try:
-        from ..codec import entry_decoding as decoding
-    except ImportError:  # a codec without per-entry decoding options
-        return None, False
-    return decoding(entry)
-
-
 def residual_at(layers, theta_h, theta_d, phi_d) -> np.ndarray:
     """A residual network's output (N, 3) at Rusinkiewicz angles (spec section 10's features)."""
-    from ..features import angle_features
-    from ..runtime.mainnet.network import residual_eval_numpy
+    from ..mainnet import mainnet_features, residual_eval
 
-    return residual_eval_numpy(layers, angle_features(theta_h, theta_d, phi_d)).astype(np.float64)
+    return residual_eval(layers, mainnet_features(theta_h, theta_d, phi_d)).astype(np.float64)
 
 
 class LatentSpace:
@@ -84,7 +75,7 @@ class LatentSpace:
             out = np.asarray(self._unmap(y), np.float64)
         ci, co = cos_terms(th, td, pd)
         if mean_cos:
-            out /= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+            out /= mean_cosine(ci, co)[:, None]
         if correction is not None:
             out *= np.exp(np.asarray(correction, np.float64)[:3])
         out[(ci <= 0) | (co <= 0)] = 0.0
@@ -138,10 +129,10 @@ def space_of_runtime(runtime) -> LatentSpace:
             return runtime.decode_mapped(runtime.features(th, td, pd), z)
         unmap = conv.unmap_values
     else:  # the brdfz-np7 conventions (a decoder without a manifest, e.g. embedded in an archive)
-        from ..features import angle_features, unmap_values
+        from ..mainnet import mainnet_features, unmap_values
 
         def mapped(z, th, td, pd):
-            return runtime.decode_mapped(angle_features(th, td, pd), z)
+            return runtime.decode_mapped(mainnet_features(th, td, pd), z)
         unmap = unmap_values
     traits = dict(getattr(runtime, "traits", None) or {})
     manifest = getattr(runtime, "manifest", None) or {}
@@ -161,7 +152,7 @@ def space_for_entry(entry, archive=None) -> LatentSpace:
     """The latent space that decodes ``entry``: the runtime decoding uses, or else any model
     shipped with brdfz whose decoder matches the entry's model identity (so that an entry of an
     model shipped with brdfz is still found, and one without traits says so)."""
-    from ..codec import runtime_for
+    from ..runtime.entry_table import runtime_for
 
     key = model_key(entry)
     if key not in _SPACES:

@@ -36,8 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..archive.mainnet import HALF_PI, mainnet_eval, mainnet_features, map_output, unmap_output
-from ..geometry import cos_terms, dirs_to_rusinkiewicz
+from ..archive.correction import entry_decoding
+from ..geometry import cos_terms, dirs_to_rusinkiewicz, mean_cosine
+from ..mainnet import HALF_PI, mainnet_eval, mainnet_features, map_output, unmap_output
 
 LIVE_RESOLUTION = 256  # canvas pixels of the live sphere
 LIVE_LIGHTS = 32  # median-cut lights of the environment in the live view's full frame
@@ -90,7 +91,7 @@ class LiveNet:
     def _post(self, y, ci, co):
         f = unmap_output(np.asarray(y, np.float64) + self.offset)
         if self.mean_cos:
-            f /= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+            f /= mean_cosine(ci, co)[:, None]
         f *= self.gain
         f[(ci <= 0) | (co <= 0)] = 0.0
         return f
@@ -188,7 +189,7 @@ class DecoderNet(LiveNet):
 
 
 def entry_decoder(entry, archive=None, space=None) -> DecoderNet:
-    from .space import entry_decoding, space_for_entry
+    from .space import space_for_entry
 
     correction, mean_cos = entry_decoding(entry)
     return DecoderNet(space or space_for_entry(entry, archive), entry.z, correction, mean_cos, entry.residual_layers)
@@ -198,7 +199,7 @@ def entry_view(entry, archive=None, space=None, grid=DECODED_GRID) -> LiveNet:
     """What the page shows for a latent or mainnet entry (the page's model of it, in numpy).
     ``space``: the latent's model (``space_for_entry``), when the caller has it."""
     from ..archive import MainnetEntry
-    from .space import entry_decoding, space_for_entry
+    from .space import space_for_entry
 
     if isinstance(entry, MainnetEntry):
         return mainnet_net(entry)
@@ -219,10 +220,10 @@ def entry_net(entry, archive=None) -> LiveNet:
     longer shows latents this way (see the module doc); kept to measure against, and to make mainNet
     entries of latents."""
     from ..archive import MainnetEntry
-    from ..codec import runtime_for
+    from ..runtime.entry_table import runtime_for
     from ..errors import ModelError
     from ..runtime.mainnet import hypernet_layers
-    from .space import _shipped_runtime, entry_decoding, model_key
+    from .space import _shipped_runtime, model_key
 
     if isinstance(entry, MainnetEntry):
         return mainnet_net(entry)

@@ -1,5 +1,5 @@
 """Run exported shader code where it runs (gcc; WebGL2 in headless Chromium) and compare it with the
-float64 reference (``brdfz.geometry.dirs_to_rusinkiewicz`` + ``brdfz.archive.mainnet_brdf``).
+float64 reference (``brdfz.geometry.dirs_to_rusinkiewicz`` + ``brdfz.mainnet.mainnet_brdf``).
 
 Used by tests/test_export_shader.py and benchmarks/shader_agreement.py.
 """
@@ -13,8 +13,8 @@ import tempfile
 
 import numpy as np
 
-from ..archive.mainnet import mainnet_brdf, mainnet_features, unmap_output
 from ..geometry import cos_terms, dirs_to_rusinkiewicz
+from ..mainnet import mainnet_brdf, mainnet_features, unmap_output
 
 C_FLAGS = ("-std=c99", "-pedantic", "-O2", "-Wall", "-Wextra", "-Werror")
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import BrdfzError
-from ..features import angle_features, map_values
 from ..formats import load_observations
+from ..mainnet import mainnet_features, map_values
 
 SUPPORTED_EXTENSIONS = (".binary", ".bsdf")
 
@@ -56,12 +56,12 @@ def load_material(path: str, conventions=None) -> Material:
         ok = np.all(np.isfinite(obs.rgb), axis=1)
         obs = obs.subset(ok)
         if conventions is None:
-            return Material(obs.name, angle_features(obs.theta_h, obs.theta_d, obs.phi_d), map_values(obs.rgb),
+            return Material(obs.name, mainnet_features(obs.theta_h, obs.theta_d, obs.phi_d), map_values(obs.rgb),
                             obs.source_format)
         return Material(obs.name, conventions.angle_features(obs.theta_h, obs.theta_d, obs.phi_d),
                         conventions.map_values(obs.rgb), obs.source_format)
     from ..brdf import merl_geometric_mask, merl_grid_angles, merl_index
-    from ..geometry import cos_terms
+    from ..geometry import mean_cos
 
     th, td, pd = (g.ravel() for g in merl_grid_angles())
     above = merl_geometric_mask().ravel()
@@ -74,8 +74,7 @@ def load_material(path: str, conventions=None) -> Material:
     f = np.where(np.isfinite(f), np.clip(f, 0, None), 0.0)
     f[~above] = 0.0
     if conventions.rgl_input == "mean-cos" and obs.source_format == "rgl":
-        ci, co = cos_terms(th, td, pd)
-        f *= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+        f *= mean_cos(th, td, pd)[:, None]
     return Material(obs.name, conventions.angle_features(th, td, pd), conventions.map_values(f), obs.source_format)
 
 

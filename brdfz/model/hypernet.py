@@ -31,7 +31,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..runtime.mainnet import DEFAULT_WIDTHS, flatten_layers, init_layers, layer_shapes, param_count, uniform_features
+from ..mainnet import DEFAULT_WIDTHS, flatten_layers, init_layers, layer_shapes, param_count
+from ..runtime.mainnet.sampling import uniform_features
 from .np import mlp
 
 
@@ -156,7 +157,7 @@ class LatentSampler:
 
 
 def sample_features(rng: np.random.Generator, b: int, n: int, grid_fraction: float) -> np.ndarray:
-    from ..runtime.model import merl_grid_features
+    from ..runtime.grid import merl_grid_features
 
     grid = merl_grid_features()
     ng = int(round(grid_fraction * n))
@@ -214,7 +215,7 @@ def _teacher(np_model, x: np.ndarray, z: np.ndarray, precision: str, to_model_fe
 
 
 def feature_converter(conventions):
-    """mainNet features (brdfz.features) -> a model's own features, or None when they are the same."""
+    """mainNet features (brdfz.mainnet) -> a model's own features, or None when they are the same."""
     from ..conventions import BRDFZ_NP7, Conventions
 
     if conventions.features == Conventions.from_manifest({"conventions": BRDFZ_NP7}).features:

@@ -3,7 +3,7 @@
     observation (x, y) --h--> r_i --mean--> r --a--> (mu, log sigma^2) --> z ~ N(mu, sigma^2)
     (x, z) --g--> y_hat                      (all hidden layers ReLU; g ends in a ReLU too)
 
-x are the 4 angle features and y the mapped RGB values of ``brdfz.features``. Training follows
+x are the 4 angle features and y the mapped RGB values of ``brdfz.mainnet``. Training follows
 Algorithm 1 and the ELBO of Eq. 12: for each material a random target set T and a context set
 C, a subset of T; z is sampled from the posterior of the targets, and the loss is
     0.5 * ||y_T - g(x_T, z)||^2 / sigma_err  +  KL( N(a(T)) || N(a(C)) )

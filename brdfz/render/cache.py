@@ -32,7 +32,7 @@ def entry_key(entry) -> str:
     h.update(bytes(getattr(entry, "model_hash", b"")))
     h.update(np.ascontiguousarray(entry.z, dtype="<f4").tobytes())
     try:
-        from ..codec import entry_decoding
+        from ..archive.correction import entry_decoding
     except ImportError:  # a codec without per-entry decoding options
         correction, mean_cos = None, False
     else:

@@ -10,7 +10,7 @@ no torch, no renderer. How each kind evaluates:
 
 * **mainnet** entries: the entry's own network, directly (spec/FORMAT.md section 10; float32),
   a few thousand multiply-adds per pair.
-* **latent** entries: through their decoded MERL table (``codec.decode_entry``, a few seconds
+* **latent** entries: through their decoded MERL table (``runtime.entry_table.decode_entry``, a few seconds
   once, then kept in the cache of ``brdfz.render.cache``), interpolated trilinearly
   (``brdfz.render.table``). The shared decoder costs ~1 MFLOP per
   pair with the paper's 400x6 network, far too much per shading sample; ``latent="direct"``
@@ -77,7 +77,7 @@ class MainnetBrdf(Brdf):
         self.layers = [(np.asarray(W, np.float32), np.asarray(b, np.float32)) for W, b in entry.layers]
 
     def eval_angles(self, theta_h, theta_d, phi_d):
-        from ..archive import mainnet_eval, mainnet_features, unmap_output
+        from ..mainnet import mainnet_eval, mainnet_features, unmap_output
 
         with np.errstate(over="ignore"):
             return unmap_output(mainnet_eval(self.layers, mainnet_features(theta_h, theta_d, phi_d)))
@@ -124,7 +124,7 @@ class LatentDirectBrdf(Brdf):
     def eval_angles(self, theta_h, theta_d, phi_d):
         if self._fn is not None:
             return np.asarray(self._fn(theta_h, theta_d, phi_d), np.float64)
-        from ..archive import mainnet_features, unmap_output
+        from ..mainnet import mainnet_features, unmap_output
 
         x = mainnet_features(theta_h, theta_d, phi_d)
         with np.errstate(over="ignore"):
@@ -142,7 +142,7 @@ def brdf_from_entry(entry, archive=None, latent: str = "table", interpolation: s
                     runtime=None, progress=None) -> Brdf:
     """A :class:`Brdf` for one archive entry (``archive``: where an embedded decoder may be)."""
     from ..archive import LatentEntry, MainnetEntry
-    from ..codec import decode_entry, runtime_for
+    from ..runtime.entry_table import decode_entry, runtime_for
 
     if latent not in LATENT_MODES:
         raise BrdfzError(f"unknown latent evaluation {latent!r} (one of {', '.join(LATENT_MODES)})")

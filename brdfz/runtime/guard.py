@@ -1,8 +1,7 @@
 """Renders under generic environments: what a latent refinement fits, and what decides if it is kept.
 
-A better fit in table space is not a better rendering (the released model on an NBRDF table: a
-least-squares refinement halved the log-RMSE and cost 7-12 dB of rendering PSNR under Uffizi).
-So brdfz fits refinements to *images*: small spheres under environments that brdfz generates
+A better fit in table space is not a better rendering (a least-squares refinement can halve a
+table's log-RMSE and render far worse: docs/research.md, "Fitting code: the measurements behind it"). So brdfz fits refinements to *images*: small spheres under environments that brdfz generates
 itself (never the environments a bench reports on), rendered with the bench's renderer (MERL
 floor lookup at bin centres, median-cut lights), compared by PSNR with peak = the reference's
 maximum. Two sets of environments keep the choice honest:

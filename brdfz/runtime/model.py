@@ -16,12 +16,14 @@ from functools import cached_property
 
 import numpy as np
 
-from ..brdf import MerlTable, Observations, merl_bin_centres, merl_geometric_mask, merl_grid_angles
+from ..brdf import MerlTable, Observations, merl_geometric_mask, merl_grid_angles
 from ..conventions import Conventions
 from ..errors import ModelError
-from ..features import angle_features, map_values, unmap_values
-from ..geometry import cos_terms
+from ..geometry import cos_terms, mean_cos, mean_cosine
+from .grid import grid_features
+from .phi_stride import phi_stride_plan
 from .session import make_session
+from .table import grid_residual, table_from_mapped
 
 PACKAGE_MODELS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "models")
 DEFAULT_MODEL = "npbrdf"  # latent mode: the paper's released model (benchmarks/latent_released.py)
@@ -34,58 +36,6 @@ CHUNK = 1 << 16
 # seeded subset): the mean of 2^18 encoder outputs is within rendering noise of the mean of
 # all 1.1M, at a quarter of the encode time (benchmarks/results/2026-12-16-encoder-points.md).
 FULL_GRID_ENCODER_POINTS = 1 << 18
-
-_GRID_FEATURES: np.ndarray | None = None
-_GRID_BY_CONVENTION: dict = {}
-
-
-def merl_grid_features() -> np.ndarray:
-    """brdfz's own features (mainNets, spec §10) of the MERL bin centres above the horizon (cached)."""
-    global _GRID_FEATURES
-    if _GRID_FEATURES is None:
-        mask = merl_geometric_mask()
-        th, td, pd = (g[mask] for g in merl_grid_angles())
-        _GRID_FEATURES = angle_features(th, td, pd)
-        _GRID_FEATURES.setflags(write=False)
-    return _GRID_FEATURES
-
-
-def grid_residual(layers) -> np.ndarray:
-    """A residual network's output at the valid bin centres (float64, in the table's C order)."""
-    from .mainnet.network import residual_eval_numpy
-
-    return residual_eval_numpy(layers, merl_grid_features()).astype(np.float64)
-
-
-def grid_features(conv: Conventions) -> np.ndarray:
-    """A model's features of the MERL bin centres above the horizon, in the table's C order (cached)."""
-    key = conv.features
-    if key not in _GRID_BY_CONVENTION:
-        mask = merl_geometric_mask()
-        th, td, pd = (g[mask] for g in merl_grid_angles())
-        x = conv.angle_features(th, td, pd)
-        x.setflags(write=False)
-        _GRID_BY_CONVENTION[key] = x
-    return _GRID_BY_CONVENTION[key]
-
-
-_MEAN_COS: np.ndarray | None = None
-
-
-def grid_mean_cos() -> np.ndarray:
-    """(cos theta_i + cos theta_o) / 2 at the valid bin centres (floored at 1e-3), cached."""
-    global _MEAN_COS
-    if _MEAN_COS is None:
-        mask = merl_geometric_mask()
-        ci, co = cos_terms(*(g[mask] for g in merl_grid_angles()))
-        _MEAN_COS = np.clip(0.5 * (ci + co), 1e-3, None)
-        _MEAN_COS.setflags(write=False)
-    return _MEAN_COS
-
-
-def mean_cos(theta_h, theta_d, phi_d) -> np.ndarray:
-    ci, co = cos_terms(theta_h, theta_d, phi_d)
-    return np.clip(0.5 * (ci + co), 1e-3, None)
 
 
 def default_model(mode: str = "latent") -> str:
@@ -272,16 +222,8 @@ class NPRuntime:
         ci, co = cos_terms(th, td, pd)
         f[(ci <= 0) | (co <= 0)] = 0.0
         if mean_cos_input:
-            f /= np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+            f /= mean_cosine(ci, co)[:, None]
         return f
-
-    def decode_at_mainnet_features(self, x: np.ndarray, z, mean_cos_input: bool = False) -> np.ndarray:
-        """brdfz-mapped f_r (N, 3) at brdfz's own (mainNet) features x: a teacher for mainNets."""
-        x = np.asarray(x, np.float64)
-        th = np.clip(x[:, 0], 0, None) ** 2 * (np.pi / 2)
-        td = x[:, 1] * (np.pi / 2)
-        pd = np.mod(0.5 * np.arctan2(x[:, 2], x[:, 3]), np.pi)
-        return map_values(self.decode_fr(z, th, td, pd, mean_cos_input))
 
     @property
     def phi_stride(self) -> int:
@@ -312,51 +254,6 @@ class NPRuntime:
         return table_from_mapped(y, name, self.conventions, mean_cos_input, correction)
 
 
-class PhiStridePlan:
-    """Evaluate a table at every ``stride``-th phi_d bin, then interpolate linearly between them.
-
-    The NP decoders are smooth along phi_d (their features are cos 2 phi_d and sin 2 phi_d), so
-    evaluating 1 bin in 4 and interpolating (periodically: phi_d and phi_d + pi are one
-    direction pair) renders like the full evaluation, at a quarter of the work; measured in
-    ``benchmarks/latent_decode.py``. Only the samples some valid bin interpolates from are evaluated.
-    """
-
-    def __init__(self, stride: int):
-        if 180 % stride:
-            raise ModelError(f"phi_d stride {stride} does not divide the 180 phi_d bins")
-        mask = merl_geometric_mask()
-        n = 180 // stride
-        i, j, k = np.nonzero(mask)
-        pos = k / stride
-        m0 = np.floor(pos).astype(np.int64)
-        self.t = (pos - m0)[:, None]
-        m1 = (m0 + 1) % n
-        needed = np.zeros((90, 90, n), bool)
-        needed[i, j, m0] = True
-        needed[i, j, m1] = True
-        slot = np.full((90, 90, n), -1, np.int64)
-        si, sj, sm = np.nonzero(needed)
-        slot[si, sj, sm] = np.arange(si.size)
-        self.i0, self.i1 = slot[i, j, m0], slot[i, j, m1]
-        th, td, pd = merl_bin_centres()
-        self.angles = (th[si], td[sj], pd[sm * stride])
-        self.n_samples = int(si.size)
-        self.n_valid = int(i.size)
-
-    def interpolate(self, y: np.ndarray) -> np.ndarray:
-        y = np.asarray(y, np.float32)
-        return ((1 - self.t) * y[self.i0] + self.t * y[self.i1]).astype(np.float32)
-
-
-_PLANS: dict = {}
-
-
-def phi_stride_plan(stride: int) -> PhiStridePlan:
-    if stride not in _PLANS:
-        _PLANS[stride] = PhiStridePlan(stride)
-    return _PLANS[stride]
-
-
 def run_decoder(session, x: np.ndarray, z: np.ndarray, progress=None) -> np.ndarray:
     """Decoder graph over x in chunks (bounded memory), one latent z for all points."""
     z = np.asarray(z, np.float32).reshape(1, -1)
@@ -368,28 +265,20 @@ def run_decoder(session, x: np.ndarray, z: np.ndarray, progress=None) -> np.ndar
     return out
 
 
-def observation_arrays(obs: Observations):
-    """brdfz's own (mainNet) features and mapped values of the finite observations."""
-    ok = np.all(np.isfinite(obs.rgb), axis=1)
-    if not ok.all():
-        obs = obs.subset(ok)
-    return angle_features(obs.theta_h, obs.theta_d, obs.phi_d), map_values(obs.rgb)
+# The one cache of loaded models (brdfz.api, brdfz.codec, brdfz.levels): loading the ONNX graphs
+# takes a while, and a pipeline encodes and decodes many entries with a few models.
+_RUNTIMES: dict = {}
 
 
-def table_from_mapped(y: np.ndarray, name: str = "", conventions: Conventions | None = None,
-                      mean_cos_input: bool = False, correction=None) -> MerlTable:
-    """Mapped values at the valid bin centres -> MerlTable (below-horizon entries missing).
+def cached_runtime(key, load) -> NPRuntime:
+    """The runtime kept under ``key`` (a model's name or folder, or a model ID), made by ``load()``
+    the first time; nothing is kept when ``load`` raises."""
+    if key not in _RUNTIMES:
+        _RUNTIMES[key] = load()
+    return _RUNTIMES[key]
 
-    ``correction``: a latent+ correction (6 values: per-channel f_r log-gain, then mapped offset).
-    """
-    rgb = np.full((90, 90, 180, 3), np.nan)
-    if correction is not None:
-        y = np.asarray(y, np.float64) + np.asarray(correction, np.float64)[3:]
-    with np.errstate(over="ignore"):
-        f = conventions.unmap_values(y) if conventions is not None else unmap_values(y)
-    if mean_cos_input:
-        f /= grid_mean_cos()[:, None]
-    if correction is not None:
-        f *= np.exp(np.asarray(correction, np.float64)[:3])
-    rgb[merl_geometric_mask()] = f
-    return MerlTable.from_rgb(rgb, name=name)
+
+def load_model(name_or_path: str | None = None, mode: str = "latent") -> NPRuntime:
+    """A shipped model's name or a model folder (None: ``mode``'s default), loaded once per process."""
+    key = name_or_path or default_model(mode)
+    return cached_runtime(key, lambda: NPRuntime(key))

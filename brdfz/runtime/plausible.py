@@ -37,7 +37,7 @@ def input_albedo(obs) -> energy.Albedo:
         top = np.max(obs.rgb, axis=0) if len(obs) else np.full(3, np.inf)
         return energy.grazing_albedo(
             lambda th, td, pd: np.minimum(np.asarray(obs.interpolant(th, td, pd), np.float64), top))
-    from .mainnet.input_fit import observations_table
+    from .mainnet.sampling import observations_table
 
     return table_albedo(observations_table(obs))
 
@@ -70,9 +70,8 @@ def mainnet_check(layers, reference: energy.Albedo | None) -> energy.Plausibilit
 
 def latent_check(runtime, entry, reference: energy.Albedo | None) -> energy.Plausibility:
     """The energy check of a latent entry (with its correction and residual) through its decoder."""
-    from ..codec import entry_decoding
-    from ..features import angle_features
-    from .mainnet.network import residual_eval_numpy
+    from ..archive.correction import entry_decoding
+    from ..mainnet import mainnet_features as angle_features, residual_eval as residual_eval_numpy
     from .refine import PointDecoder
 
     correction, mean_cos = entry_decoding(entry)

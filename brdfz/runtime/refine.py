@@ -11,8 +11,7 @@ numpy only. Two residuals r:
     only sharp or only broad. Only the few thousand bins those spheres read are decoded.
   - ``mapped`` (mainnet mode's starting latent): the plain mapped-domain error the decoder was
     trained on, on a random subset of the observations (the mainNet then fine-tunes on it).
-A fit in table space is not a better rendering: with the released model a mapped-domain
-least-squares fit halved an NBRDF table's log-RMSE and lost 7-12 dB under Uffizi. The encoder then
+A fit in table space is not a better rendering (``brdfz.runtime.guard``). The encoder then
 keeps a refined latent only if it renders better under the CHECK environments.
 
 A *latent+ correction* v (6 values, spec correction kind 1) adjusts the decoded values per channel
@@ -56,10 +55,9 @@ class PointDecoder:
         self.x = runtime.features(theta_h, theta_d, phi_d)
         self.div = 1.0
         if mean_cos_input:
-            from ..geometry import cos_terms
+            from ..geometry import mean_cos
 
-            ci, co = cos_terms(theta_h, theta_d, phi_d)
-            self.div = np.clip(0.5 * (ci + co), 1e-3, None)[:, None]
+            self.div = mean_cos(theta_h, theta_d, phi_d)[:, None]
 
     def mapped(self, z) -> np.ndarray:
         return self.runtime.decode_mapped(self.x, np.asarray(z, np.float32)).astype(np.float64)

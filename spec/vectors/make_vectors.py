@@ -31,10 +31,10 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(HERE)))  # the repository roo
 sys.path.insert(0, HERE)  # vectors_v2
 
 from brdfz.archive import Archive, LatentEntry, MainnetEntry, ModelEntry, UnknownEntry  # noqa: E402
-from brdfz.archive.codec import compress, encode_archive_v1, encode_entry_v1  # noqa: E402
-from brdfz.archive.mainnet import (  # noqa: E402
-    quantize_int8, random_layers,
-)
+from brdfz.archive.frames import compress  # noqa: E402
+from brdfz.archive.v1 import encode_archive_v1, encode_entry_v1  # noqa: E402
+from brdfz.archive.weights import quantize_int8  # noqa: E402
+from brdfz.mainnet import random_layers  # noqa: E402
 import exact_eval  # noqa: E402
 import vectors_v2  # noqa: E402
 

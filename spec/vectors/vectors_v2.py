@@ -12,9 +12,9 @@ import zlib
 import numpy as np
 
 from brdfz.archive import LatentEntry, MainnetEntry, ModelEntry, UnknownEntry
-from brdfz.archive.codec import compress
 from brdfz.archive.compact import encode_compact
-from brdfz.archive.mainnet import encode_weights
+from brdfz.archive.frames import compress
+from brdfz.archive.weights import encode_weights
 
 MAGIC = b"\x9eBRZ\r\n\x1a\n"
 u8, u16, u32 = (lambda v: struct.pack("<B", v)), (lambda v: struct.pack("<H", v)), (lambda v: struct.pack("<I", v))

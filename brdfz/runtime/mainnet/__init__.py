@@ -1,7 +1,9 @@
-"""Standalone per-BRDF mainNets, one idea per module:
+"""Fitting standalone per-BRDF mainNets (the network itself, its features, evaluation and sizes:
+:mod:`brdfz.mainnet`), one idea per module:
 
-- :mod:`.network`: parameter layout, flat <-> layers, starting weights, numpy evaluation;
-- :mod:`.sampling`: random angles / features over the MERL domain, a source's own interpolant;
+- :mod:`.sampling`: random angles / features over the MERL domain, a source's own interpolant, the
+  input's observations;
+- :mod:`.teacher`: a latent's decoder as targets at mainNet features;
 - :mod:`.quantization`: storage rounding (float32, float16, int8, mixed, mixed8), exact and for QAT;
 - :mod:`.finetune`: Adam fine-tuning (numpy; torch as a check), quantization-aware final steps;
 - :mod:`.quantized`: the int8 dtypes' continuation of the float16 fit, checkpoints chosen by renders;
@@ -13,7 +15,7 @@
 - :mod:`.convert`: latent entries -> mainnet entries (``brdfz convert``);
 - :mod:`.decode`: ONNX Runtime evaluation and the dense MERL table decode.
 
-The names below are importable from ``brdfz.runtime.mainnet`` as before the split.
+The names below are importable from ``brdfz.runtime.mainnet`` itself.
 """
 
 from .decode import TABLE_CHUNK, decode_mainnet_table, mainnet_eval_onnx, mainnet_graph_path
@@ -25,11 +27,7 @@ from .finetune import (
     ADAM_BETAS, ADAM_EPS, BATCH, LR, MIN_LR_RATIO, QAT_FRACTION, QAT_FRACTIONS, WARMUP, finetune_layers,
     loss_and_grads, lr_at, mapped_rmse, qat_fraction,
 )
-from .network import (
-    DECODE_CHUNK, DEFAULT_WIDTHS, flatten_layers, init_layers, layer_shapes, mainnet_eval_numpy,
-    param_count, unflatten_params, widths_of,
-)
-from .quantization import DTYPES, qat_round, qat_round_torch, quantize_layers
+from .quantization import qat_round, qat_round_torch, quantize_layers
 from .sampling import interpolant_points, uniform_angles, uniform_features
 from .threads import SingleThreaded, torch_available
 
@@ -38,9 +36,7 @@ __all__ = [
     "EXTRAPOLATION_MARGIN", "FALLBACK_PRIOR_POINTS", "FINETUNE_POINTS", "INTERPOLANT_POINTS",
     "PRIOR_POINTS", "PRIOR_WEIGHT", "hypernet_layers", "mainnet_from_latent", "mainnet_widths",
     "ADAM_BETAS", "ADAM_EPS", "BATCH", "LR", "MIN_LR_RATIO", "QAT_FRACTION", "QAT_FRACTIONS", "WARMUP",
-    "finetune_layers", "loss_and_grads", "lr_at", "mapped_rmse", "qat_fraction", "DECODE_CHUNK",
-    "DEFAULT_WIDTHS", "flatten_layers", "init_layers", "layer_shapes", "mainnet_eval_numpy",
-    "param_count", "unflatten_params", "widths_of", "DTYPES", "qat_round", "qat_round_torch",
+    "finetune_layers", "loss_and_grads", "lr_at", "mapped_rmse", "qat_fraction", "qat_round", "qat_round_torch",
     "quantize_layers", "interpolant_points", "uniform_angles", "uniform_features", "SingleThreaded",
     "torch_available",
 ]

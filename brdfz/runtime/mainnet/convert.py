@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .network import DEFAULT_WIDTHS
+from ...mainnet import DEFAULT_WIDTHS
 from .table_fit import (  # noqa: F401 (the names convert's callers have always imported from here)
     CONVERT_EVAL_POINTS, CONVERT_POINTS, ConvertSettings, _start_layers, fit_table, table_targets,
 )
@@ -56,7 +56,7 @@ def convert_entry(entry, archive=None, settings: ConvertSettings | None = None, 
     """A latent entry -> (MainnetEntry with the same name, info). ``runtime``: the entry's model
     (default: the one ``brdfz decode`` would use); ``table``: its decoded table, if already made."""
     from ...archive import MainnetEntry
-    from ...codec import decode_entry, runtime_for
+    from ..entry_table import decode_entry, runtime_for
 
     settings = settings or ConvertSettings()
     settings.check()

@@ -1,6 +1,6 @@
 """Decoding a mainNet through ONNX Runtime: the tiny weights-as-inputs graphs shipped in
 ``brdfz/models/mainnet_graphs`` (no ``onnx`` package needed), on features or on the whole MERL
-grid (:func:`decode_mainnet_table`, equal to ``network.mainnet_eval_numpy`` to float32 rounding)."""
+grid (:func:`decode_mainnet_table`, equal to ``brdfz.mainnet.mainnet_eval`` to float32 rounding)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,7 @@ import numpy as np
 
 from ...brdf import MERL_SCALE, MERL_SHAPE, MISSING_STORED, MerlTable, merl_geometric_mask
 from ...errors import ModelError
-from ...features import Y_SCALE
-from .network import DECODE_CHUNK
+from ...mainnet import DECODE_CHUNK, Y_SCALE
 
 # Rows per ONNX Runtime call in a table decode: small enough that a 32-wide layer's activations
 # (4,096 x 32 floats = 512 KiB) stay in a core's L2 cache; about 20% faster than 16k-32k-row
@@ -81,7 +80,7 @@ def _stored_from_mapped32(y: np.ndarray) -> np.ndarray:
     """Mapped y (n, 3) float32 -> MERL stored values (n, 3): f = expm1^4(0.15 max(y, 0)),
     stored = f / MERL_SCALE, a row with a non-finite value -> missing. The mapping runs in float32
     as the spec's reference evaluation does (section 10): 5x faster than the float64 of
-    ``runtime.model.table_from_mapped``, within 5e-6 relative of it up to
+    ``runtime.table.table_from_mapped``, within 5e-6 relative of it up to
     f_r = 1e3 /sr and 1.1e-5 up to 2.7e5 /sr (y = 5.5); above y ~ 6.63 float32 overflows and
     the row becomes missing."""
     v = np.maximum(y, 0)
@@ -110,7 +109,7 @@ def decode_mainnet_table(layers, name: str = "", threads: int | None = None) -> 
     import queue
     import threading
 
-    from ..model import merl_grid_features
+    from ..grid import merl_grid_features
     from ..session import default_threads
 
     layers = layers.layers if hasattr(layers, "layers") else layers

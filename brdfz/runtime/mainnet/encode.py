@@ -5,9 +5,8 @@ candidates ``input_fit`` weighs for ``brdfz encode --mode mainnet`` (an RGL file
    (flat, in storage order W1, b1, W2, b2, ... with every W row-major (in, out));
 2. those weights are fine-tuned on the input's own observations (``finetune.finetune_layers``):
    Adam on a fixed random subset (``FINETUNE_POINTS``), plain mapped-domain MSE (the NP's own
-   training loss; render-oriented weightings, w = cos_i cos_o and w growing with the mapped
-   value, gave 2.5 and 1 dB lower rendering PSNR at 300 steps on analytic materials), the last
-   steps through the float16 rounding. The start is the hyperNet output unless a generic random
+   training loss; the render-oriented weightings tried rendered worse), the last steps through
+   the float16 rounding. The start is the hyperNet output unless a generic random
    mainNet already fits better. The int8 dtypes (mixed8, mixed, int8) then continue that fit
    through their own rounding and choose among its checkpoints (``quantized``);
 3. the result is rounded to the storage dtype exactly as the archive writer stores it, and the
@@ -23,17 +22,17 @@ import threading
 import numpy as np
 
 from ...errors import BrdfzError, ModelError
+from ...mainnet import DEFAULT_WIDTHS, init_layers, mainnet_eval, unflatten_params, widths_of
 from .finetune import finetune_layers, mapped_rmse
-from .network import DEFAULT_WIDTHS, init_layers, mainnet_eval_numpy, unflatten_params, widths_of
-from .quantization import DTYPES, QUANTIZED_DTYPES
+from .quantization import QUANTIZED_DTYPES, check_dtype
 from .quantized import mapped_error, quantized_continuation, stored_or_none as _stored_or_none
 from .sampling import uniform_features
 
 FINETUNE_POINTS = 32768  # observations fine-tuned on (fixed random subset)
 EVAL_POINTS = 65536  # observations the reported errors are measured on (another subset)
 # Decoder pseudo-observations added to inputs with fewer than FINETUNE_POINTS observations, as a
-# prior where there are none. Off: with 0.5 % and 2 % of an analytic table's bins (5k-20k points)
-# the mainNet did not overfit, and the prior cost 3-13 dB of rendering PSNR with the dev decoder.
+# prior where there are none. Off: sparse inputs did not make the mainNet overfit, and the prior
+# pulled it towards the decoder's errors instead.
 PRIOR_POINTS = 0
 PRIOR_WEIGHT = 0.1  # loss weight of one pseudo-observation relative to one observation
 INTERPOLANT_POINTS = 32768  # points of a source's own interpolation added to the fine-tuning set
@@ -96,8 +95,8 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, sc
     ``dense`` (x, y), when given, are points of the source's own continuous BRDF
     (:func:`interpolant_points`) added to the fine-tuning set: an RGL file's ~7,000 adaptive
     samples leave grazing angles nearly empty, where a net fitted to them alone can overshoot by
-    1e4x (irid_flake_paint2: 20 dB below NPF), while the file's interpolation, which renderers
-    use, defines the BRDF there. The reported errors stay those on the observations.
+    orders of magnitude, while the file's interpolation, which renderers use, defines the BRDF
+    there. The reported errors stay those on the observations.
 
     Returns (stored float32 layers, info) where info holds plain numbers for the entry's
     ``errors`` metadata: mapped-domain RMSE of the hyperNet output and of the stored mainNet
@@ -117,8 +116,7 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, sc
     dtype = getattr(settings, "mainnet_dtype", "float16")
     steps = int(getattr(settings, "finetune_steps", 300))
     seed = int(getattr(settings, "seed", 0))
-    if dtype not in DTYPES:
-        raise BrdfzError(f"unknown mainnet dtype {dtype!r} (one of {', '.join(DTYPES)})")
+    check_dtype(dtype)
     x = np.ascontiguousarray(x, np.float32)
     y = np.ascontiguousarray(y, np.float32)
     init = hypernet_layers(runtime, z) if init is None else init
@@ -145,9 +143,9 @@ def mainnet_from_latent(runtime, z, x, y, settings, dense=None, teacher=None, sc
 
 def _extrapolates_wildly(layers, y_obs) -> bool:
     """True when the net predicts, somewhere on the MERL grid, far above anything observed."""
-    from ..model import merl_grid_features
+    from ..grid import merl_grid_features
 
-    yg = mainnet_eval_numpy(layers, merl_grid_features())
+    yg = mainnet_eval(layers, merl_grid_features())
     return not np.all(np.isfinite(yg)) or float(yg.max()) > float(np.max(y_obs)) + EXTRAPOLATION_MARGIN
 
 
@@ -198,7 +196,7 @@ def _rmse_or_inf(layers, x, y) -> float:
 
 def _weighted_mse(layers, x, y, w) -> float:
     with np.errstate(all="ignore"):
-        d = mainnet_eval_numpy(layers, x).astype(np.float64) - y
+        d = mainnet_eval(layers, x).astype(np.float64) - y
         v = float(np.sum(w[:, None] * d * d) / (3 * np.sum(w)))
     return v if np.isfinite(v) else float("inf")
 

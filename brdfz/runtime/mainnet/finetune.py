@@ -11,8 +11,7 @@ Adam as torch implements it), what the encoder always uses, and torch (autograd)
 numpy gradients and updates against. Each is deterministic for a seed; they agree to float32
 rounding, not bit for bit, so the encoder never switches to torch when it happens to be installed:
 the same input gives the same archive bytes with or without it. numpy is also the faster of the two
-on these small products (one 4,096-point Adam step of the default mainNet: 2.94 ms against 3.62
-ms for torch on one AMD EPYC core, ``benchmarks/results/2026-12-18-finetune-backends.json``).
+on these small products (``benchmarks/finetune_backends.py``).
 """
 
 from __future__ import annotations
@@ -22,7 +21,7 @@ import math
 import numpy as np
 
 from ...errors import BrdfzError
-from .network import mainnet_eval_numpy
+from ...mainnet import Y_SCALE, mainnet_eval
 from .quantization import qat_round, qat_round_torch
 from .threads import SingleThreaded
 
@@ -193,7 +192,7 @@ def finetune_layers(layers, x, y, steps: int, seed: int = 0, weights=None, lr: f
 
 
 def mapped_rmse(layers, x, y) -> float:
-    d = mainnet_eval_numpy(layers, x).astype(np.float64) - np.asarray(y, np.float64)
+    d = mainnet_eval(layers, x).astype(np.float64) - np.asarray(y, np.float64)
     return float(np.sqrt(np.mean(d * d)))
 
 
@@ -210,19 +209,14 @@ def mapped_rmse(layers, x, y) -> float:
 # replacement) rather than weighting them keeps every mini-batch informative: the linear weights
 # span ~1e9 from the diffuse floor to a sharp peak.
 OBJECTIVES = ("mapped", "highlight")
-# Share of the fine-tuning points drawn by the linear render weight. On the sharpest real inputs
-# (chm_light_blue_rgb, ss440; converted to float16 with 2,000 steps; loss of bench PSNR against the
-# latent entry, default/Grace/Uffizi) 0.8 lost 2.76/1.21/2.05 and -1.87/0.86/0.38 dB, 0.5 lost
-# 7.18/1.38/2.46 and -3.22/4.77/0.61, the plain mapped objective 7.88/3.81/5.19 and
-# -2.27/4.35/2.41: benchmarks/convert_to_mainnet.py --only chm_light_blue_rgb,ss440 --dtype float16
-# --steps 2000 --objectives highlight,mapped --share 0.8 (and --share 0.5).
+# Share of the fine-tuning points drawn by the linear render weight: most of them, so the sharpest
+# peaks keep their height, not all, so the dim rest of the lobe is still fitted (the shares tried:
+# docs/research.md, "Fitting code: the measurements behind it").
 HIGHLIGHT_SHARE = 0.8
 
 
 def dfr_dy(f) -> np.ndarray:
     """d f_r / d y of the mapping f = expm1^4(Y_SCALE y), at f_r values f (any shape)."""
-    from ...features import Y_SCALE
-
     v = np.clip(np.asarray(f, np.float64), 0, None)
     out = np.full(v.shape, Y_SCALE)
     for _ in range(4):  # d expm1(u)/du = 1 + expm1(u), from the outermost expm1 inwards

@@ -8,22 +8,17 @@ environments (``runtime.guard``; never a bench environment, here with 512 lights
 
 1. the ``highlight`` fit (``convert.fit_table``) on the input as a dense MERL table: 80% of the
    bins drawn by the linear render error a mapped error causes there, so sharp peaks keep their
-   height. Fitting the plain mapped-domain error instead left the default mainNet more than 1 dB
-   below the latent entry under some bench environment on 6 of the 40 NBRDF tables (worst -7.0 dB,
-   polyurethane-foam); the highlight fit is above it on all 6 (docs/size-knob.md);
+   height (the plain mapped-domain error lets the network flatten them);
 2. for an input whose dense table is its own interpolation (an RGL file), also the mapped fit on
    its measured samples plus points of that interpolation (``encode.mainnet_from_latent``): the
-   interpolation at the bin centres reaches 1e6-5e7 1/sr at grazing angles where the samples of
-   most files peak far lower (aurora_white_rgb: 1.6e7 against 1.5e5), and the highlight fit
-   chases it there (1.3-3.1 dB below the samples fit on that file, 11-18 dB on cardboard_rgb),
-   while on others (chm_light_blue_rgb, f_r ~ 600 at theta_h = 0) it is the highlight fit that
-   keeps the peak (7.6-10.4 dB above). CHECK's own 32-light renders chose the candidate the
-   bench prefers on 5 of 6 RGL files (``benchmarks/mainnet_candidates.py``; not on
-   chm_light_blue_rgb), the 512-light ones on the 3 of them tried
-   (``benchmarks/experiments/check_lights.py``).
+   interpolation at the bin centres can reach far above the samples at grazing angles, and the
+   highlight fit chases it there, while on files with a sharp measured peak it is the highlight
+   fit that keeps the peak; neither is best on every file, so both are made and renders choose.
    Otherwise, when the highlight fit renders worse than its start, the plain mapped fit on the
    table;
 3. the start itself, rounded to the storage dtype.
+
+What each choice was measured on: docs/research.md, "Fitting code: the measurements behind it".
 """
 
 from __future__ import annotations
@@ -33,31 +28,10 @@ import dataclasses
 import numpy as np
 
 from ...errors import BrdfzError
+from .sampling import observations_table
 
 FIT_POINTS = 65536  # bins of the dense table fitted on, as brdfz convert
 DEFAULT_FINETUNE_STEPS = 1500  # Adam steps of each candidate's float16 fit
-
-
-def observations_table(obs):
-    """A dense MERL table of the input: its own interpolation at the bin centres when it has one
-    (an RGL file: what renderers use, defined at grazing angles its samples leave empty), else its
-    observations put into their bins (a MERL table's measured entries)."""
-    from ...brdf import MerlTable, merl_index
-
-    if obs.interpolant is not None:
-        # Clipped at the largest measured value per channel: an RGL file's interpolation reaches
-        # 1e5-4e5 1/sr at grazing theta_d (cardboard_rgb: 425,810, where its samples peak at 1,280),
-        # and fitted to such spikes a mainNet overshoots far from them (-37 dB on that file).
-        top = np.max(obs.rgb, axis=0) if len(obs) else np.full(3, np.inf)
-
-        def fn(th, td, pd):
-            return np.minimum(np.asarray(obs.interpolant(th, td, pd), np.float64), top)
-
-        return MerlTable.from_function(fn, name=obs.name, chunk=1 << 17)
-    rgb = np.full((90, 90, 180, 3), np.nan)
-    i, j, k = merl_index(obs.theta_h, obs.theta_d, obs.phi_d)
-    rgb[i, j, k] = obs.rgb
-    return MerlTable.from_rgb(rgb, name=obs.name)
 
 
 CHOICE_LIGHTS = 512  # median-cut lights of the CHECK environments when candidates are compared
@@ -72,10 +46,8 @@ def check_renders(obs):
 
 def choice_renders(obs):
     """The CHECK environments and spheres with more lights: what the candidates are compared by.
-    With CHECK's own 32 lights a sharp peak is seen at a few pixels, and on chm_light_blue_rgb they
-    preferred the fit that the bench and these renders put 7.6-10.4 dB behind; with 512 the choice
-    changed on 3 of the 19 RGL files, each for the better, and on none of the 40 NBRDF tables
-    (docs/size-knob.md)."""
+    With CHECK's own 32 lights a sharp peak is seen at a few pixels, too few to tell two fits of it
+    apart (docs/size-knob.md)."""
     from ..guard import CHECK, GenericRenders, RenderSet
 
     return GenericRenders(obs, RenderSet(CHECK.names, CHECK.resolution, CHOICE_LIGHTS))
@@ -83,22 +55,21 @@ def choice_renders(obs):
 
 def check_psnr_of_layers(obs, layers, check=None) -> float:
     """Mean PSNR (dB) of a mainNet's renders under the CHECK environments against the input's."""
-    from ...features import angle_features, unmap_values
-    from .network import mainnet_eval_numpy
+    from ...mainnet import mainnet_eval, mainnet_features, unmap_values
 
     if layers is None:
         return float("-inf")
     check = check or check_renders(obs)
-    x = angle_features(*check.angles).astype(np.float32)
+    x = mainnet_features(*check.angles).astype(np.float32)
     with np.errstate(all="ignore"):
-        v = check.score(unmap_values(mainnet_eval_numpy(layers, x).astype(np.float64)))
+        v = check.score(unmap_values(mainnet_eval(layers, x).astype(np.float64)))
     return float(v) if np.isfinite(v) else float("-inf")
 
 
 def resize(start, widths, seed: int = 0):
     """The hyperNet's mainNet ``start`` as a network of ``widths`` (None when it cannot be)."""
-    from ..model import merl_grid_features
-    from .network import widths_of
+    from ...mainnet import widths_of
+    from ..grid import merl_grid_features
     from .resize import resize_layers
 
     if start is None or widths_of(start) == tuple(widths):
@@ -213,18 +184,18 @@ def side_by_side(runs):
 
 def _samples_fit(obs, runtime, z, start, dtype, steps, seed, mean_cos_input):
     """The mapped fit on the measured samples and points of the input's own interpolation."""
-    from ..model import observation_arrays
     from .encode import INTERPOLANT_POINTS, mainnet_from_latent
     from .quantization import QUANTIZED_DTYPES
     from .quantized import render_score
-    from .sampling import interpolant_points
+    from .sampling import interpolant_points, observation_arrays
+    from .teacher import decoder_teacher
 
     x, y = observation_arrays(obs)
     dense = interpolant_points(obs.interpolant, INTERPOLANT_POINTS, seed)
     settings = _FitSettings(dtype, steps, seed)
     layers, info = mainnet_from_latent(
         runtime, z, x, y, settings, dense=dense, init=start,
-        teacher=lambda xp: runtime.decode_at_mainnet_features(xp, z, mean_cos_input),
+        teacher=lambda xp: decoder_teacher(runtime, xp, z, mean_cos_input),
         score=render_score(obs) if dtype in QUANTIZED_DTYPES else None)
     return layers, {k: v for k, v in info.items() if k.endswith("mapped_rmse")}
 

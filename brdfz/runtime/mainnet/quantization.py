@@ -6,14 +6,10 @@ Storage dtypes (spec/FORMAT.md, "mainnet entries"):
 - ``float32``, ``float16``: every tensor as such;
 - ``int8``: every tensor (weights and biases) as int8 with one float32 scale per tensor;
 - ``mixed`` (format 2.0): the first and the last layer float16; the weight matrices between them
-  int8 with one float16 scale per output channel (column), all biases float16: 2,630 payload
-  bytes for the default widths (float16: 4,518; int8: 2,299). Where int8 hurts, measured by
-  rounding one matrix of a float16 entry after the fact
-  (``benchmarks/experiments/mainnet_layer_sensitivity.py black-oxidized-steel``; the rendering effect of
-  whole dtypes after QAT is ``benchmarks/mainnet_quantization.py``): the last layer, which sets
-  the output (-5.3 dB with a per-tensor, -4.5 dB with per-column scales), and the first, on the
-  angle features, while a per-column scale makes the middle matrices nearly free (-0.3 / -1.1 /
-  0.0 dB for W2 / W3 / W4, against -5.4 / -4.0 / -0.9 per tensor).
+  int8 with one float16 scale per output channel (column), all biases float16 (payload sizes:
+  spec section 18). int8 hurts most in the last layer, which sets the output, and in the first,
+  on the angle features, while a per-column scale makes the middle matrices nearly free
+  (docs/research.md, "Fitting code: the measurements behind it").
 
 Quantization-aware training (``finetune.finetune_layers(qat_dtype=...)``) rounds the weights with
 :func:`qat_round` in the forward pass and passes the gradient straight through to the float32
@@ -25,25 +21,29 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...archive.storage import MAINNET_DTYPES
+from ...archive.weights import (
+    F16, I8_COLUMNS, INT8_FLUSH, MIXED_DTYPES, decode_weights, encode_weights, mixed_tensor_kinds,
+)
 from ...errors import BrdfzError
-from ...archive.mainnet import F16, I8_COLUMNS, MIXED_DTYPES, mixed_tensor_kinds
-from .network import widths_of
+from ...mainnet import widths_of
 
-DTYPES = ("float32", "float16", "int8", "mixed", "mixed8")
 QUANTIZED_DTYPES = ("int8", "mixed", "mixed8")  # fitted by a quantization-aware continuation
-INT8_FLUSH = 2.0 ** -100
+
+
+def check_dtype(dtype: str) -> None:
+    """A BrdfzError unless ``dtype`` is a mainNet storage dtype."""
+    if dtype not in MAINNET_DTYPES:
+        raise BrdfzError(f"unknown mainnet dtype {dtype!r} (one of {', '.join(MAINNET_DTYPES)})")
 
 
 def quantize_layers(layers, dtype: str) -> list[tuple[np.ndarray, np.ndarray]]:
     """The float32 values the archive stores for ``layers`` in ``dtype`` (through the archive's own
     encoder and decoder, so exactly what a reader gets back)."""
-    if dtype not in DTYPES:
-        raise BrdfzError(f"unknown mainnet dtype {dtype!r} (one of {', '.join(DTYPES)})")
+    check_dtype(dtype)
     layers = [(np.asarray(W, np.float32), np.asarray(b, np.float32)) for W, b in layers]
     if dtype == "float32":
         return [(W.copy(), b.copy()) for W, b in layers]
-    from ...archive.mainnet import decode_weights, encode_weights
-
     try:
         return decode_weights(encode_weights(layers, dtype), widths_of(layers), dtype)
     except ValueError as e:

@@ -2,8 +2,8 @@
 float16 fit, and the choice among its checkpoints by renders.
 
 Fitting through the int8 rounding from the hyperNet's start (the last half of the fine-tuning
-steps) left 3 of 30 materials 4-5.6 dB below their float16 entry: the rounding moves with the
-per-column maxima while the learning rate is still high, and nothing checked the result. So a
+steps) left some materials far below their float16 entry: the rounding moves with the per-column
+maxima while the learning rate is still high, and nothing checked the result. So a
 quantized entry starts from the float16 entry's network (the same steps, the same bytes up to
 that point) and continues it through the storage rounding for ``QAT_STEPS`` steps at two small
 learning rates. Every ``CHECKPOINT_EVERY`` steps, and the plain rounding of the float16 network,
@@ -11,9 +11,8 @@ are candidates. Two measures rate them, and each alone misleads: the renders und
 four generated environments (``runtime/guard``: FIT and CHECK, never a bench environment; small
 spheres, so a candidate can render them well by luck and a bench environment badly) and the
 mapped-domain error on observations not fitted (a lower one is not a better rendering). The one
-kept has the best sum of its two ranks. Per-candidate bench PSNR of 13 materials
-(docs/research.md, "mainNet storage"): loss against float16 0.49 dB mean, worst 3.2, choosing by renders
-alone; 0.73 / 3.3 by the error alone; 0.11 / 0.68 by the rank sum.
+kept has the best sum of its two ranks, which lost less against float16 than either measure alone
+(docs/research.md, "mainNet storage").
 """
 
 from __future__ import annotations
@@ -21,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from .finetune import finetune_layers, mapped_rmse
-from .network import flatten_layers, mainnet_eval_numpy
+from ...mainnet import flatten_layers, mainnet_eval
 from .quantization import quantize_layers
 
 QAT_STEPS = 300  # per continuation run
@@ -45,15 +44,15 @@ def stored_or_none(layers, dtype):
 def render_score(obs):
     """score(layers) -> mean PSNR (dB) of the mainNet's renders against the input's own, under the
     generated FIT and CHECK environments (higher is better; -inf when it cannot be rendered)."""
-    from ...features import angle_features, unmap_values
+    from ...mainnet import mainnet_features, unmap_values
     from ..guard import CHECK, FIT, GenericRenders
 
     sets = [GenericRenders(obs, FIT), GenericRenders(obs, CHECK)]
-    xs = [angle_features(*g.angles).astype(np.float32) for g in sets]
+    xs = [mainnet_features(*g.angles).astype(np.float32) for g in sets]
 
     def score(layers) -> float:
         with np.errstate(all="ignore"):
-            v = float(np.mean([g.score(unmap_values(mainnet_eval_numpy(layers, x).astype(np.float64)))
+            v = float(np.mean([g.score(unmap_values(mainnet_eval(layers, x).astype(np.float64)))
                                for g, x in zip(sets, xs)]))
         return v if np.isfinite(v) else float("-inf")
 

@@ -8,12 +8,12 @@ mapped error of what the decoder computes, ``max(y + offset + r(x), 0)``, agains
 mapped value with the entry's gain and mean-cosine form divided out. Fitting sets, as for the
 mainNet levels (``input_fit``):
 
-- ``table``: 65,536 bins of the input as a dense table (``input_fit.observations_table``) drawn by
+- ``table``: 65,536 bins of the input as a dense table (``sampling.observations_table``) drawn by
   the ``highlight`` objective (80% by the linear render error a mapped error causes there);
 - ``samples``, for an RGL file: its measured samples plus 32,768 points of its interpolation
   clipped at the largest measured value. The table's bins of an RGL file carry the
-  interpolation's grazing spikes: on vch_golden_yellow_rgb the table fit rendered 13.9 dB below
-  the latent under Uffizi, the samples fit +0.7 dB above it (``levels.with_residual`` chooses).
+  interpolation's grazing spikes, which a table fit chases; which set renders better differs from
+  file to file, so ``levels.with_residual`` fits both and chooses by renders.
 
 The residual's last layer starts at zero, so every fit starts from the latent entry itself.
 """
@@ -96,7 +96,7 @@ def residual_targets(table, runtime, z, correction, mean_cos_input: bool, seed: 
     the entry's gain and mean-cosine form divided out, in the decoder's value mapping (what
     max(base + r, 0) should equal)."""
     from ...brdf import MERL_SCALE, merl_geometric_mask, merl_grid_angles
-    from ..model import grid_mean_cos, merl_grid_features
+    from ..grid import grid_mean_cos, merl_grid_features
 
     mask = merl_geometric_mask()
     f = table.stored[mask] * MERL_SCALE
@@ -124,8 +124,8 @@ def sample_targets(obs, runtime, z, correction, mean_cos_input: bool, seed: int 
     plus ``points`` uniform points of its own interpolation clipped at the largest measured value
     per channel (an RGL file: the samples are what was measured; its interpolation at the bin
     centres reaches 1e6-5e7 1/sr at grazing angles where most files' samples peak far lower)."""
-    from ...features import angle_features
-    from ..model import mean_cos
+    from ...mainnet import mainnet_features
+    from ...geometry import mean_cos
     from .sampling import uniform_angles
 
     ok = np.all(np.isfinite(obs.rgb), axis=1)
@@ -144,7 +144,7 @@ def sample_targets(obs, runtime, z, correction, mean_cos_input: bool, seed: int 
         f = f * np.exp(-c[:3])
     if mean_cos_input:
         f = f * mean_cos(th, td, pd)[:, None]
-    return angle_features(th, td, pd), base, np.asarray(runtime.conventions.map_values(f), np.float64)
+    return mainnet_features(th, td, pd), base, np.asarray(runtime.conventions.map_values(f), np.float64)
 
 
 def fit_residual(targets, widths=RESIDUAL_WIDTHS, steps: int = RESIDUAL_STEPS, seed: int = 0,

@@ -22,9 +22,9 @@ import numpy as np
 
 from ...archive.storage import DEFAULT_MAINNET_DTYPE
 from ...errors import BrdfzError, ModelError
+from ...mainnet import DEFAULT_WIDTHS, init_layers, widths_of
 from .finetune import HIGHLIGHT_SHARE, OBJECTIVES, finetune_layers, mapped_rmse, merl_bin_measure, objective_points, render_weights
-from .network import DEFAULT_WIDTHS, init_layers, widths_of
-from .quantization import DTYPES, QUANTIZED_DTYPES
+from .quantization import QUANTIZED_DTYPES, check_dtype
 from .quantized import mapped_error, quantized_continuation, render_score, stored_or_none
 
 
@@ -42,8 +42,7 @@ class ConvertSettings:
     share: float = HIGHLIGHT_SHARE  # highlight objective: share of the points drawn by render weight
 
     def check(self) -> None:
-        if self.dtype not in DTYPES:
-            raise BrdfzError(f"unknown mainnet dtype {self.dtype!r} (one of {', '.join(DTYPES)})")
+        check_dtype(self.dtype)
         if self.objective not in OBJECTIVES:
             raise BrdfzError(f"unknown objective {self.objective!r} (one of {', '.join(OBJECTIVES)})")
         if self.steps < 0 or self.points < 1 or not 0 <= self.share <= 1:
@@ -54,8 +53,8 @@ def table_targets(table):
     """(features (N, 4) float32, mapped y (N, 3) float32, render weights (N,)) of a dense table's
     bins above the horizon, in the order ``decode_mainnet_table`` writes them."""
     from ...brdf import MERL_SCALE, merl_geometric_mask, merl_grid_angles
-    from ...features import map_values
-    from ..model import merl_grid_features
+    from ...mainnet import map_values
+    from ..grid import merl_grid_features
 
     mask = merl_geometric_mask()
     f = table.stored[mask] * MERL_SCALE

@@ -1,114 +1,17 @@
-"""Reference numpy evaluation of the mainNet of spec/FORMAT.md, and its weight encodings.
-
-A mainNet is a plain MLP on the angle features ``x`` (4 wide) to a mapped RGB value ``y`` (3 wide):
-dense layers ``h = relu(h @ W + b)``, ``W`` of shape (in, out), ReLU after every layer including the
-last. The shared NP decoder uses the same features and the same output mapping.
-
-    x   = (sqrt(theta_h / (pi/2)), theta_d / (pi/2), sin(2 phi_d), cos(2 phi_d))
-    f_r = expm1(expm1(expm1(expm1(0.15 * y))))      per RGB channel, 1/sr, linear RGB
-    f_r = 0 where cos theta_i <= 0 or cos theta_o <= 0
+"""The weight encodings of a mainNet payload (spec/FORMAT.md section 7.2): float32, float16, int8
+(one float32 scale per tensor) and the mixed dtypes (int8 matrices with a float16 scale per column),
+with the canonical scales and rounding of section 14 that make write -> read -> write byte-identical.
+The network these weights define is :mod:`brdfz.mainnet`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import cos_terms
+from ..mainnet import param_count
+from . import layout as L
 
-HALF_PI = np.pi / 2
-OUTPUT_SCALE = 0.15
-DEFAULT_WIDTHS = (4, 16, 32, 32, 16, 3)
 INT8_FLUSH = 2.0 ** -100  # int8 tensors with max |t| below this are stored as zeros (scale 0)
-
-
-def mainnet_features(theta_h, theta_d, phi_d) -> np.ndarray:
-    """Rusinkiewicz angles (radians, broadcast) -> features x, shape (N, 4), float32.
-
-    Computed in float64, rounded once to float32. ``theta_h`` below 0 is clamped to 0.
-    """
-    th, td, pd = np.broadcast_arrays(
-        *(np.asarray(a, dtype=np.float64).ravel() for a in (theta_h, theta_d, phi_d))
-    )
-    x = np.stack(
-        [np.sqrt(np.clip(th, 0.0, None) / HALF_PI), td / HALF_PI, np.sin(2 * pd), np.cos(2 * pd)],
-        axis=-1,
-    )
-    return x.astype(np.float32)
-
-
-def _layers_of(layers):
-    return layers.layers if hasattr(layers, "layers") else layers
-
-
-def mainnet_eval(layers, x) -> np.ndarray:
-    """Evaluate the MLP in float32: ``layers`` is [(W (in,out), b (out,)), ...] or a MainnetEntry.
-
-    Returns the mapped output y (N, 3) float32, >= 0 (ReLU after the last layer too).
-    """
-    h = np.asarray(x, dtype=np.float32)
-    h = h.reshape(-1, h.shape[-1])
-    for W, b in _layers_of(layers):
-        h = np.maximum(h @ np.asarray(W, np.float32) + np.asarray(b, np.float32), np.float32(0))
-    return h
-
-
-def residual_eval(layers, x) -> np.ndarray:
-    """A latent entry's residual network in float32 (spec section 7.1): the MLP of
-    :func:`mainnet_eval` without the ReLU after its last layer, so the output may be negative."""
-    h = np.asarray(x, dtype=np.float32)
-    h = h.reshape(-1, h.shape[-1])
-    layers = _layers_of(layers)
-    for i, (W, b) in enumerate(layers):
-        h = h @ np.asarray(W, np.float32) + np.asarray(b, np.float32)
-        if i < len(layers) - 1:
-            h = np.maximum(h, np.float32(0))
-    return h
-
-
-def unmap_output(y) -> np.ndarray:
-    """Mapped output y -> f_r (1/sr): expm1 applied four times to 0.15 * y. float64, +inf on overflow."""
-    v = OUTPUT_SCALE * np.asarray(y, dtype=np.float64)
-    with np.errstate(over="ignore"):
-        for _ in range(4):
-            v = np.expm1(v)
-    return v
-
-
-def map_output(f_r) -> np.ndarray:
-    """Inverse of :func:`unmap_output` (training targets): log1p four times, divided by 0.15."""
-    v = np.asarray(f_r, dtype=np.float64)
-    for _ in range(4):
-        v = np.log1p(v)
-    return v / OUTPUT_SCALE
-
-
-def mainnet_brdf(layers, theta_h, theta_d, phi_d) -> np.ndarray:
-    """f_r (N, 3) of a mainNet at Rusinkiewicz angles, 0 below the horizon (the whole spec pipeline)."""
-    th, td, pd = np.broadcast_arrays(
-        *(np.asarray(a, dtype=np.float64).ravel() for a in (theta_h, theta_d, phi_d))
-    )
-    f = unmap_output(mainnet_eval(layers, mainnet_features(th, td, pd)))
-    ci, co = cos_terms(th, td, pd)
-    f[(ci <= 0) | (co <= 0)] = 0.0
-    return f
-
-
-def widths_of(layers) -> tuple[int, ...]:
-    layers = _layers_of(layers)
-    return (int(np.shape(layers[0][0])[0]),) + tuple(int(np.shape(W)[1]) for W, _ in layers)
-
-
-def param_count(widths) -> int:
-    return sum(int(a) * int(b) + int(b) for a, b in zip(widths[:-1], widths[1:]))
-
-
-def random_layers(widths=DEFAULT_WIDTHS, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
-    """He-initialised float32 weights (tests, examples, size measurements)."""
-    rng = np.random.default_rng(seed)
-    return [
-        (rng.normal(0, np.sqrt(2.0 / a), (a, b)).astype(np.float32), rng.normal(0, 0.05, b).astype(np.float32))
-        for a, b in zip(widths[:-1], widths[1:])
-    ]
 
 
 # --- int8: value = scale * q, q in [-127, 127], one float32 scale per tensor ---------------------
@@ -164,11 +67,7 @@ def encode_weights(layers, dtype: str) -> bytes:
     if dtype == "float32":
         return b"".join(np.ascontiguousarray(t, dtype="<f4").tobytes() for t in tensors)
     if dtype == "float16":
-        with np.errstate(over="ignore"):
-            half = [np.ascontiguousarray(t, dtype="<f2") for t in tensors]
-        if not all(np.all(np.isfinite(h)) for h in half):
-            raise ValueError("a weight is outside the float16 range (|w| > 65504)")
-        return b"".join(h.tobytes() for h in half)
+        return _float16_bytes(tensors)
     if dtype == "int8":
         pairs = [quantize_int8(t) for t in tensors]
         scales = np.array([s for s, _ in pairs], dtype="<f4").tobytes()
@@ -231,8 +130,6 @@ def quantize_int8_columns(W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return scales, np.clip(q, -127, 127).astype(np.int8)
 
 
-
-
 # --- the mixed dtypes: each tensor float16 or int8 (a float16 scale per column or per tensor) ---
 
 F16, I8_COLUMNS, I8_TENSOR = "float16", "int8 per column", "int8 per tensor"
@@ -276,14 +173,13 @@ def _mixed_tensor_size(shape, kind: str) -> int:
 
 
 def payload_size(widths, dtype: str) -> int:
-    from .layout import DTYPE_SIZES
-
+    """S of spec section 7.2: the uncompressed payload's bytes for ``widths`` stored as ``dtype``."""
     n_layers = len(widths) - 1
     if dtype in MIXED_DTYPES:
         return sum(_mixed_tensor_size(shape, kind)
                    for i, (a, b) in enumerate(zip(widths[:-1], widths[1:]))
                    for shape, kind in zip(((int(a), int(b)), (int(b),)), mixed_tensor_kinds(dtype, i, n_layers)))
-    return param_count(widths) * DTYPE_SIZES[dtype] + (8 * n_layers if dtype == "int8" else 0)
+    return param_count(widths) * L.DTYPE_SIZES[dtype] + (8 * n_layers if dtype == "int8" else 0)
 
 
 def decode_weights(payload: bytes, widths, dtype: str) -> list[tuple[np.ndarray, np.ndarray]]:

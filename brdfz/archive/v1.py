@@ -1,6 +1,6 @@
-"""Byte-level decoder of spec/FORMAT.md (versions 1.x here, 2.x in v2.py) and the 1.0 encoder (kept for
-test vectors; brdfz writes 2.0, v2.py). Archive objects live in container.py; what 1.x and 2.x share
-(record structures, kind bodies) in records.py.
+"""Version 1.x of spec/FORMAT.md (its appendix A): the reader of 1.x files and the 1.0 encoder (kept
+for the test vectors; brdfz writes 2.0, v2.py). Which version a file is, is decided in container.py;
+what 1.x and 2.x share (record structures, kind bodies) is in records.py.
 
 Decoding runs in two passes so that no size is allocated before it is checked:
   1. structure: file header, every entry record (lengths against limits and the file, running
@@ -15,15 +15,14 @@ import struct
 import zlib
 
 from . import layout as L
-from .entries import LatentEntry, MainnetEntry, ModelEntry, UnknownEntry
+from .entries import MainnetEntry, ModelEntry, UnknownEntry
 from .errors import (
-    ArchiveError, BadMagicError, ChecksumError, InvalidEntryError, InvalidFieldError, LimitError, MetadataError,
-    ReservedBitError, TrailingDataError, TruncatedError, UnsupportedVersionError,
+    ChecksumError, InvalidEntryError, InvalidFieldError, LimitError, MetadataError, ReservedBitError,
+    TrailingDataError, TruncatedError,
 )
 from .frames import compress, decompress, frame_header
 from .metadata import SchemaViolation, decode_metadata, encode_metadata
 from .records import Decoded, Record, decoded_size, encode_body, plan_body, read_entry_name
-from .v2 import decode_v2, encode_archive_v2, encode_record
 
 _U16 = struct.Struct("<H")
 _U32 = struct.Struct("<I")
@@ -83,32 +82,10 @@ def encode_archive_v1(entries) -> bytes:
 # ------------------------------------------------------------------------------------ decoding
 
 
-def decode_archive(data, path: str = "<bytes>") -> Decoded:
-    try:
-        return _decode(memoryview(data).cast("B"), path)
-    except ArchiveError as e:
-        if e.path is None:
-            e.path = path
-            e.args = (f"{path}: {e.message}",)
-        raise
-
-
-def _decode(mv: memoryview, path: str) -> Decoded:
+def decode_v1(mv: memoryview) -> Decoded:
+    """A 1.x file (magic, size and version checked by the caller, ``brdfz.archive.container``)."""
     n = len(mv)
-    if n > L.MAX_FILE_SIZE:
-        raise LimitError(f"file is {n} bytes, the limit is {L.MAX_FILE_SIZE}")
-    k = min(n, len(L.MAGIC))
-    if bytes(mv[:k]) != L.MAGIC[:k]:
-        raise BadMagicError("not a brdfz archive (bad magic number)", offset=0)
-    if n < 10:
-        raise TruncatedError(f"truncated file header ({n} of {L.FILE_HEADER_SIZE} bytes)", offset=n)
     major, minor = mv[8], mv[9]
-    if major not in L.READ_MAJORS:
-        raise UnsupportedVersionError(
-            f"unsupported version {major}.{minor} (this reader reads versions 1.x and 2.x)", offset=8
-        )
-    if major == 2:
-        return decode_v2(mv)
     if n < L.FILE_HEADER_SIZE:
         raise TruncatedError(f"truncated file header ({n} of {L.FILE_HEADER_SIZE} bytes)", offset=n)
     crc = zlib.crc32(mv[:16])
@@ -203,24 +180,3 @@ def _parse_metadata(rec: Record, raw: bytes) -> dict:
         return decode_metadata(raw)
     except SchemaViolation as e:
         raise MetadataError(f"{rec.where}: invalid metadata: {e}") from None
-
-
-# ------------------------------------------------------------------- the current writer (2.0)
-
-
-def encode_archive(entries) -> bytes:
-    """A canonical format 2.0 file of ``entries`` (what brdfz writes)."""
-    return encode_archive_v2(entries)[0]
-
-
-def encode_entry(entry) -> bytes:
-    """The 2.0 entry record without its Entry_Check (in an archive whose model table starts with the
-    entry's model; JSON metadata goes to the file header's metadata block, not here)."""
-    models = {entry.model_id: 0} if isinstance(entry, LatentEntry) else {}
-    return encode_record(entry, models)[0]
-
-
-def entry_size(entry) -> int:
-    """Bytes the entry's record takes in a 2.0 archive (header, name, compact metadata, body, check);
-    shared header costs (model table, metadata block) are in :mod:`brdfz.archive.sizes`."""
-    return len(encode_entry(entry)) + L.CHECK_SIZE
