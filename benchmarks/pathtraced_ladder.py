@@ -23,6 +23,7 @@ renders the same entries (``--fresh`` encodes again).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import platform
@@ -70,7 +71,7 @@ def encode_entries(path: str, name: str, cache: str, fresh: bool, log) -> dict:
             entry = brdfz.encode(path, level=lv, name=name)
             lib = brdfz.Archive([entry])
             info = {"seconds": round(time.perf_counter() - t, 2), "stored_level": entry.encoding.get("level"),
-                    "implausible": entry.encoding.get("implausible", {})}
+                    "fallbacks": entry.encoding.get("fallbacks", {})}
         with open(target, "wb") as f:
             f.write(lib.to_bytes())
         json.dump(info, open(meta, "w"))
@@ -103,6 +104,8 @@ def main(argv=None) -> int:
     ap.add_argument("--envmap", default="uffizi.exr")
     ap.add_argument("--cache", default=".cache/pathtraced-ladder")
     ap.add_argument("--fresh", action="store_true")
+    ap.add_argument("--reuse", default=None,
+                    help="an earlier report: rows of entries with the same bytes (sha256) and the same scene are copied")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
 
@@ -132,6 +135,12 @@ def main(argv=None) -> int:
         mse = float(np.mean((img - ref)[mask] ** 2))
         return 10 * np.log10(float(ref.max()) ** 2 / mse) if mse > 0 else float("inf")
 
+    previous = {}
+    if args.reuse:
+        old = json.load(open(args.reuse))
+        for r in old.get("rows", []):
+            if "sha256" in r:
+                previous[(r["input"], r["method"], r["sha256"])] = r
     inputs = [("rgl", n) for n in args.rgl.split(",") if n] + [("nbrdf", n) for n in args.nbrdf.split(",") if n]
     report = {"scene": {"variant": variant, "integrator": "path max_depth 2", "camera": "perspective, 4 units, fov 30",
                         "resolution": args.resolution, "spp": args.spp, "envmap": args.envmap, "seeds": seeds},
@@ -168,6 +177,12 @@ def main(argv=None) -> int:
         ref_peak = max(float(r.max()) for r in refs.values())
         rows = []
         for method, file_path in list(extra.items()) + [(lv, entries[lv][0]) for lv in entries]:
+            digest = hashlib.sha256(open(file_path, "rb").read()).hexdigest()
+            if (name, method, digest) in previous:
+                rows.append(dict(previous[(name, method, digest)], **({"seconds": entries[method][1]["seconds"]}
+                                                                       if method in entries else {})))
+                log(f"  {method:8s} {rows[-1]['psnr_mean']:7.2f} dB  (the same entry as in {args.reuse})")
+                continue
             ps, peaks = [], []
             for s in seeds:
                 img = render({"type": "brdfz", "filename": os.path.abspath(file_path)}, s)
@@ -183,7 +198,7 @@ def main(argv=None) -> int:
             row = {"input": name, "set": source, "method": method, "psnr": [round(p, 3) for p in ps],
                    "psnr_mean": round(float(np.mean(ps)), 3), "noise_floor": round(noise, 3),
                    "peak_ratio": round(max(peaks) / ref_peak, 4), "energy": en, "bytes": os.path.getsize(file_path),
-                   **info}
+                   "sha256": digest, **info}
             rows.append(row)
             log(f"  {method:8s} {row['psnr_mean']:7.2f} dB  peak x{row['peak_ratio']:.3g}  albedo {en['albedo_max']}")
         report["rows"] += rows

@@ -350,6 +350,6 @@ def _encoding_report(result) -> dict:
         report.update(kept=result.choice, check_psnr=result.candidates)
     if result.level:  # the size knob: the level stored, and the CHECK score of each level tried
         report.update(level=result.level, level_check_psnr=result.level_scores)
-        if result.implausible:
-            report["implausible"] = result.implausible
+        if result.fallbacks:
+            report["fallbacks"] = result.fallbacks
     return report

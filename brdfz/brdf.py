@@ -84,6 +84,10 @@ class Observations:
     # interpolation): (theta_h, theta_d, phi_d) -> f_r (N, 3). Subsets drop it: a subset stands for
     # sparser data, which the full file's function would not be.
     interpolant: object = field(default=None, repr=False, compare=False)
+    # How renderers evaluate the source, when that is not the reciprocal interpolation: (wi, wo)
+    # unit vectors -> f_r cos theta_o (N, 3), wi the direction a path tracer's camera ray comes
+    # from (an RGL file in Mitsuba's ``measured``). Subsets drop it, as the interpolant.
+    eval_cos: object = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         self.theta_h = np.asarray(self.theta_h, dtype=np.float64).ravel()

@@ -101,7 +101,7 @@ class EncodeResult:
     # the size knob: the level stored and the CHECK score of each level encoded on the way
     level: str | None = None
     level_scores: dict = field(default_factory=dict)
-    implausible: dict = field(default_factory=dict)  # level -> why it gave way to the one below
+    fallbacks: dict = field(default_factory=dict)  # level -> why it gave way to the one below
 
 
 @dataclass

@@ -184,12 +184,13 @@ def encode_level(obs, level: Level, runtime, settings, source_file: str = "", na
 def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0):
     """(entry, CHECK PSNR) of the latent entry ``latent`` with a residual network of ``level``'s
     topology and dtype fitted to ``obs`` (``residual_fit``: on the input's table, and for an RGL
-    file also on its samples, side by side), the one whose CHECK renders with more lights
-    (``choice_renders``, as the mainNet levels are chosen) come out best, or ``latent`` itself when
-    no residual renders better than none."""
+    file also on its samples, side by side), the one that renders best as a path tracer sees it
+    (``runtime.truth``, as the mainNet levels are chosen) and passes the energy check, or
+    ``latent`` itself when no residual renders better than none."""
     from .archive import LatentEntry, MainnetEntry
     from .archive.correction import entry_decoding
-    from .runtime.mainnet.input_fit import check_renders, choice_renders, side_by_side
+    from .runtime.mainnet.input_fit import check_renders, side_by_side
+    from .runtime.truth import TruthRenders
     from .runtime.mainnet.residual_fit import fit_residual, residual_targets, sample_targets
     from .runtime.plausible import input_albedo, latent_check
 
@@ -202,7 +203,7 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
     nets = [n for n in side_by_side(fits) if n is not None and (np.any(n[-1][0]) or np.any(n[-1][1]))]
     if not nets:  # nothing fitted (zero steps: r = 0 is the latent itself)
         return latent, float(latent.metadata["errors"]["check_psnr"])
-    without, *scores = residual_scores(runtime, latent, choice_renders(obs), [None] + nets)
+    without, *scores = residual_scores(runtime, latent, TruthRenders(obs), [None] + nets)
     reference = None
     for best, _, net in sorted(((v, -i, n) for i, (v, n) in enumerate(zip(scores, nets))),
                                key=lambda c: c[:2], reverse=True):
@@ -224,7 +225,7 @@ def with_residual(obs, latent, runtime, level: Level, steps: int, seed: int = 0)
 
 
 def residual_scores(runtime, latent, renders, nets) -> list[float]:
-    """The CHECK score (``renders``: ``input_fit.check_renders`` or ``choice_renders``) of the latent
+    """The score (``renders``: ``input_fit.check_renders`` or ``runtime.truth.TruthRenders``) of the latent
     entry ``latent`` with each residual network of ``nets`` (None: without one), as spec section
     7.1 decodes it; the decoder is evaluated once for all of them."""
     from .archive.correction import entry_decoding
@@ -295,14 +296,14 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
             return entry, score, dt + made["tiny"][2]
         return encode_level(obs, lv, runtime, settings, source_file, name)
 
-    implausible = {}  # level -> why none of its candidates passed the physical checks
+    fallbacks = {}  # level -> why it was not stored (physical checks, or no closer than the latent)
     for lv in order:
         t_level = time.perf_counter()
         try:
             entry, score, dt = encode(lv)
         except ImplausibleError as e:
             seconds[lv.name] = time.perf_counter() - t_level
-            implausible[lv.name] = e.message
+            fallbacks[lv.name] = e.message
             continue  # the next level down (or up, towards a target) is tried instead
         seconds[lv.name] = dt
         scores[lv.name] = round(score, 2)
@@ -313,14 +314,20 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
             chosen = done[-1]
             break
     tiny = LEVELS[0]
-    if (settings.target_psnr is None and chosen is not None and chosen[0] is not tiny and tiny in pool
-            and len(pool) > 1):
-        # The largest level that fits is not always the best: on some RGL files the wide mainNets
-        # render worse than the latent (docs/size-knob.md). The latent entry costs a few seconds;
-        # the one with the better CHECK score is stored.
+    if settings.target_psnr is None and chosen is not None and chosen[0] is not tiny:
+        # A level is stored only if it renders closer to the input than the latent entry as a path
+        # tracer sees it (``runtime.truth``: silhouettes included, against the input as its
+        # renderer evaluates it); on RGL files the larger levels often do not. The latent entry
+        # costs a few seconds.
+        from .runtime.truth import TruthRenders
+
         entry, score, dt = encode(tiny)
         seconds[tiny.name], scores[tiny.name] = dt, round(score, 2)
-        if score > chosen[2]:
+        truth = TruthRenders(obs)
+        mine, theirs = truth.score_entry(chosen[1], runtime), truth.score_entry(entry, runtime)
+        if not mine > theirs:
+            fallbacks[chosen[0].name] = (f"renders no closer to the input than the {tiny.name} entry as a path "
+                                         f"tracer sees it ({mine:.2f} against {theirs:.2f} dB)")
             chosen = (tiny, entry, score)
     if chosen is None:
         if not done:
@@ -330,5 +337,5 @@ def encode_by_level(obs, runtime, settings, source_file: str = "", name: str | N
     seconds["total"] = time.perf_counter() - t0
     stored = level_of_entry(entry) or lv.name  # the small level without its residual is the tiny entry
     res = EncodeResult(entry, seconds, int(len(obs)), choice=stored)
-    res.level, res.level_scores, res.implausible = stored, scores, implausible
+    res.level, res.level_scores, res.fallbacks = stored, scores, fallbacks
     return res

@@ -32,7 +32,7 @@ def row(name, path):
     from brdfz.runtime.entry_table import decode_entry
     from brdfz.formats import load_observations
     from brdfz.levels import encode_level, get_level, observations_table, residual_scores
-    from brdfz.runtime.mainnet.input_fit import choice_renders
+    from brdfz.runtime.truth import TruthRenders
     from brdfz.runtime.mainnet.residual_fit import fit_residual, residual_targets, sample_targets
     from brdfz.runtime.model import NPRuntime
 
@@ -46,7 +46,7 @@ def row(name, path):
     nets = {"latent": None,
             "table": fit_residual(residual_targets(observations_table(obs), *args), level.widths, level.steps),
             "samples": fit_residual(sample_targets(obs, *args), level.widths, level.steps)}
-    choice = choice_renders(obs)
+    choice = TruthRenders(obs)
     out = {"name": name, "candidates": {}}
     for key, net in nets.items():
         e = LatentEntry(name, latent.z, latent.model_hash, "", {}, dtype=latent.dtype, correction=latent.correction,

@@ -8,7 +8,7 @@ import sys
 import click
 
 from ..archive.storage import DEFAULT_LATENT_DTYPE, DEFAULT_MAINNET_DTYPE, DEFAULT_METADATA, MAINNET_DTYPES
-from ..formats.table_output import entry_bytes
+from ..formats.table_output import OUTPUT_FORMATS, entry_bytes, output_extension
 from ..levels import LEVEL_NAMES
 from .common import (Progress, emit_json, force_option, jobs_option, json_option, quiet_option, verbose_option,
                      wait_option)
@@ -243,6 +243,8 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
                 extra = f", level {r['level']}, check {r['level_check_psnr'][r['level']]} dB" + extra
                 if verbose:
                     extra += f"  (levels tried, check dB: {r['level_check_psnr']})"
+                for lv, why in r.get("fallbacks", {}).items():
+                    click.echo(f"{r['input']}: level {lv} not stored: {why}", err=True)
             click.echo(f"{r['input']} -> {r['output']} ({r['entry']}, {size} bytes{extra})" if "level" in r
                        else f"{r['input']} -> {r['output']} ({r['entry']}, {size} bytes){extra}", err=True)
     if failures and len(inputs) > 1:
@@ -275,8 +277,7 @@ def _read(path: str) -> bytes:
               help="Output file ('-' = stdout), or folder with --all.")
 @click.option("-e", "--entry", "entry_names", multiple=True, help="Entry to decode (repeatable).")
 @click.option("-a", "--all", "all_entries", is_flag=True, help="Decode every BRDF entry into a folder.")
-@click.option("--format", "fmt", type=click.Choice(["binary", "npy", "exr", "mbsdf", "bsdf"]), default="binary",
-              show_default=True,
+@click.option("--format", "fmt", default="binary", show_default=True, metavar="|".join(OUTPUT_FORMATS),
               help="binary: MERL table; npy: float32 (90, 90, 180, 3) f_r, NaN below the horizon; "
                    "exr: mosaic of theta_h x theta_d slices for viewing; mbsdf: NVIDIA MDL measured BSDF, "
                    "RGB reflection, 90 theta x 180 phi (docs/mdl.md); bsdf: RGL adaptive-parameterization "
@@ -303,6 +304,7 @@ def decode(archive_path, output, entry_names, all_entries, fmt, spectral, bsdf_r
     from ..brdf import merl_geometric_mask
     from ..fileio import atomic_output
 
+    ext = output_extension(fmt, spectral, archive_path)
     options = {}
     if fmt == "bsdf":
         from ..formats.rgl_write import parse_resolution
@@ -330,8 +332,6 @@ def decode(archive_path, output, entry_names, all_entries, fmt, spectral, bsdf_r
     else:
         raise BrdfzError(f"archive holds {len(brdfs)} entries: name one with -e or use --all -o DIR",
                          archive_path)
-    ext = {"binary": ".binary", "npy": ".npy", "exr": ".exr", "mbsdf": ".mbsdf",
-           "bsdf": "_spec.bsdf" if spectral else ".bsdf"}[fmt]
     if len(chosen) > 1 or all_entries:
         folder = output or _default_output(archive_path, "")
         if folder == "-":

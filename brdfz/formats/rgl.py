@@ -460,7 +460,7 @@ class RglBsdf:
         wi, wo, _, fr, keep = self.native_samples()
         th, td, pd = dirs_to_rusinkiewicz(wi[keep], wo[keep])
         return Observations(th, td, pd, fr[keep], name=self.name, source_format="rgl",
-                            interpolant=self.eval_rusinkiewicz)
+                            interpolant=self.eval_rusinkiewicz, eval_cos=self.eval_cos)
 
     # -- dense table ---------------------------------------------------------------------------
     def to_merl_table(self, progress=None) -> MerlTable:

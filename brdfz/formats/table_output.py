@@ -12,6 +12,19 @@ import io
 
 import numpy as np
 
+from ..errors import BrdfzError
+
+# format -> the extension of its files
+OUTPUT_FORMATS = {"binary": ".binary", "npy": ".npy", "exr": ".exr", "mbsdf": ".mbsdf", "bsdf": ".bsdf"}
+
+
+def output_extension(fmt: str, spectral: bool = False, path: str | None = None) -> str:
+    """The file extension of ``fmt`` (an RGL spectral file is NAME_spec.bsdf, as RGL names them);
+    an unknown format is a :class:`BrdfzError` naming ``path``."""
+    if fmt not in OUTPUT_FORMATS:
+        raise BrdfzError(f"unknown output format {fmt!r} (one of {', '.join(OUTPUT_FORMATS)})", path)
+    return "_spec.bsdf" if fmt == "bsdf" and spectral else OUTPUT_FORMATS[fmt]
+
 
 def entry_bytes(entry, fmt: str, model: str | None = None, progress=None, options: dict | None = None) -> bytes:
     """The output file of ``entry`` (a :class:`brdfz.api.Entry`) in ``fmt``; ``model`` and ``progress``

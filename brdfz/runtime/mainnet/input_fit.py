@@ -2,9 +2,10 @@
 mainnet`` and the mainNet levels of ``--level / --max-bytes / --target-psnr``).
 
 Candidates, all started from the hyperNet's mainNet for the input's latent (resized to the
-topology asked for, ``resize``), and the one stored is the one whose renders under the CHECK
-environments (``runtime.guard``; never a bench environment, here with 512 lights:
-``choice_renders``) come closest to the input's own:
+topology asked for, ``resize``), and the one stored is the one that passes the physical checks
+(``runtime.plausible``) and whose renders as a path tracer sees them (``runtime.truth``: CHECK's
+environments, never a bench environment, silhouettes included, against the input as its renderer
+evaluates it) come closest to the input's own:
 
 1. the ``highlight`` fit (``convert.fit_table``) on the input as a dense MERL table: 80% of the
    bins drawn by the linear render error a mapped error causes there, so sharp peaks keep their
@@ -34,7 +35,6 @@ FIT_POINTS = 65536  # bins of the dense table fitted on, as brdfz convert
 DEFAULT_FINETUNE_STEPS = 1500  # Adam steps of each candidate's float16 fit
 
 
-CHOICE_LIGHTS = 512  # median-cut lights of the CHECK environments when candidates are compared
 
 
 def check_renders(obs):
@@ -42,15 +42,6 @@ def check_renders(obs):
     from ..guard import CHECK, GenericRenders
 
     return GenericRenders(obs, CHECK)
-
-
-def choice_renders(obs):
-    """The CHECK environments and spheres with more lights: what the candidates are compared by.
-    With CHECK's own 32 lights a sharp peak is seen at a few pixels, too few to tell two fits of it
-    apart (docs/size-knob.md)."""
-    from ..guard import CHECK, GenericRenders, RenderSet
-
-    return GenericRenders(obs, RenderSet(CHECK.names, CHECK.resolution, CHOICE_LIGHTS))
 
 
 def check_psnr_of_layers(obs, layers, check=None) -> float:
@@ -87,6 +78,7 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
     "samples" (mapped, on the measured samples) or "start"."""
     from .table_fit import ConvertSettings, _start_layers, fit_table
     from .encode import mainnet_widths
+    from ..truth import TruthRenders
     from .quantized import stored_or_none
 
     widths = tuple(int(w) for w in widths)
@@ -94,19 +86,19 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
     if runtime is not None:
         start = resize(_start_layers(runtime, z, mainnet_widths(runtime)), widths, seed)
     table = observations_table(obs) if table is None else table
-    choice = choice_renders(obs)
+    choice = TruthRenders(obs)
     settings = ConvertSettings(dtype=dtype, steps=int(steps), seed=seed, objective="highlight", points=FIT_POINTS)
-    candidates = []  # (choice dB, order, objective, layers, info)
+    candidates = []  # (truth renders' dB, order, objective, layers, info)
 
     def add(objective, layers, info):
-        score = check_psnr_of_layers(obs, layers, choice)
+        score = choice.score_layers(layers)
         candidates.append((score, -len(candidates), objective, layers, info))
         return score
 
     def scored(fit):
         def run():
             layers, info = fit()
-            return layers, info, check_psnr_of_layers(obs, layers, choice)
+            return layers, info, choice.score_layers(layers)
         return run
 
     def mapped_fit():
@@ -124,7 +116,7 @@ def fit_input(obs, runtime, z, widths, dtype: str, steps: int = DEFAULT_FINETUNE
     results = side_by_side([run for _, run in fits])
     high = results[0][2]
     start_q = stored_or_none(start, dtype) if start is not None else None
-    floor = check_psnr_of_layers(obs, start_q, choice)
+    floor = choice.score_layers(start_q)
     for (objective, _), (layers, info, score) in zip(fits, results):
         if objective != "mapped" or high < floor:
             candidates.append((score, -len(candidates), objective, layers, info))
