@@ -17,7 +17,8 @@ entry through ``brdfz convert --to mainnet``). Entries are kept in ``--cache`` s
 renders the same entries (``--fresh`` encodes again).
 
     python benchmarks/pathtraced_ladder.py --rgl chm_light_blue_rgb,satin_purple_rgb \\
-        --nbrdf gold-metallic-paint,alum-bronze --out benchmarks/results/DATE-pathtraced-ladder.json
+        --nbrdf aluminium,ss440 --out benchmarks/results/DATE-pathtraced-ladder.json
+    python benchmarks/pathtraced_ladder.py --summarize benchmarks/results/DATE-pathtraced-ladder.json
 """
 
 from __future__ import annotations
@@ -94,7 +95,42 @@ def energy_of_entry(path: str) -> dict:
     return dict(v.to_dict(), energy_ok_vs_1=v.energy_ok)
 
 
+METHODS = ("table", "nbrdf") + LEVELS + ("convert",)
+
+
+def summary(report: dict) -> str:
+    """Markdown: PSNR (mean over the seeds) per input and method, the noise floor, the set means,
+    and the worst peak ratio and albedo of each method."""
+    rows = report["rows"]
+    inputs = list(dict.fromkeys(r["input"] for r in rows))
+    cell = {(r["input"], r["method"]): r for r in rows}
+    out = ["| input | noise floor | " + " | ".join(METHODS) + " |", "|---|---:|" + "---:|" * len(METHODS)]
+    for name in inputs:
+        any_row = next(r for r in rows if r["input"] == name)
+        vals = [f"{cell[(name, m)]['psnr_mean']:.2f}" if (name, m) in cell else "" for m in METHODS]
+        out.append(f"| {name} ({any_row['set']}) | {any_row['noise_floor']:.2f} | " + " | ".join(vals) + " |")
+    for set_name in ("rgl", "nbrdf"):
+        names = [n for n in inputs if cell.get((n, "tiny"), {}).get("set") == set_name]
+        if not names:
+            continue
+        vals = []
+        for m in METHODS:
+            ps = [cell[(n, m)]["psnr_mean"] for n in names if (n, m) in cell]
+            vals.append(f"**{np.mean(ps):.2f}**" if len(ps) == len(names) else "")
+        out.append(f"| mean, {len(names)} {set_name.upper()} | | " + " | ".join(vals) + " |")
+    peaks = [f"{m} {max(r['peak_ratio'] for r in rows if r['method'] == m):.2f}" for m in METHODS
+             if any(r["method"] == m for r in rows)]
+    albedo = [f"{m} {max(r['energy']['albedo_max'] for r in rows if r['method'] == m):.3g}" for m in METHODS
+              if any(r["method"] == m for r in rows)]
+    out += ["", "Brightest pixel over the reference's, worst input: " + ", ".join(peaks) + ".",
+            "Largest directional albedo (0 to 89.9 degrees), worst input: " + ", ".join(albedo) + "."]
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
+    if argv is None and len(sys.argv) == 3 and sys.argv[1] == "--summarize":
+        print(summary(json.load(open(sys.argv[2]))))
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--rgl", default="", help="comma-separated RGL file stems of ../shared/data/rgl")
     ap.add_argument("--nbrdf", default="", help="comma-separated NBRDF material names")
