@@ -16,6 +16,7 @@ from .errors import BrdfzError
 from .runtime.mainnet.input_fit import DEFAULT_FINETUNE_STEPS
 from .runtime.model import NPRuntime
 from .runtime.refine import OBJECTIVES, RefineSettings
+from .runtime.sparse import fit_sparse_latent, is_sparse
 
 
 MAINNET_REFINE = RefineSettings(iterations=8, points=4096)
@@ -194,6 +195,9 @@ def prepare_observations(obs: Observations, settings: EncodeSettings, source_fil
         obs = obs.subset(ok) if obs.interpolant is None else obs
     if len(obs) == 0:
         raise BrdfzError("no valid observations to encode", source_file or None)
+    if is_sparse(obs) and (settings.mode != "latent" or settings.uses_levels):
+        raise BrdfzError(f"{len(obs)} scattered samples encode to a latent entry (the sparse fit, "
+                         "docs/samples.md): drop --mode mainnet and the size knob", source_file or None)
     return obs
 
 
@@ -216,7 +220,16 @@ def encode_prepared(obs: Observations, runtime: NPRuntime, settings: EncodeSetti
     }
     entry_name = name or obs.name or "brdf"
     result = EncodeResult(None, seconds, int(len(obs)))
-    if settings.mode == "latent":
+    if settings.mode == "latent" and is_sparse(obs):
+        # A sample list (a plan's directions, measured): the MAP fit under the training latents'
+        # prior; refinement, latent+ and CHECK renders need a table's worth of bins.
+        fit = fit_sparse_latent(runtime, obs, mu, seconds=seconds)
+        result.choice, result.candidates = "sparse-map", {}
+        metadata["encoder"] = {"mode": "latent", "sparse": fit.method, "seed": settings.seed}
+        metadata["errors"].update(sample_log_rmse=fit.rmse)
+        entry = LatentEntry(entry_name, fit.z, runtime.sha256, runtime.name, _rounded_errors(metadata),
+                            correction=correction_block(None, fit.mean_cos))
+    elif settings.mode == "latent":
         # Always through the CHECK renders, even with nothing to choose (--no-refine --no-correction):
         # their PSNR is the error estimate a compact entry keeps for the user to trust it by.
         choice = choose_latent(runtime, obs, mu, logvar, settings, mean_cos_input, seconds)

@@ -3,8 +3,6 @@ runnable examples of docs/python.md."""
 
 import os
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,7 +15,7 @@ from brdfz.brdf import merl_grid_angles
 from brdfz.geometry import rusinkiewicz_to_dirs
 from brdfz.runtime.model import shipped_models
 
-from conftest import REPO, cached_analytic_table
+from helpers import REPO, cached_analytic_table, ok, run_main
 
 PAINT = demo_file("colodur_azure_4e_rgb")
 
@@ -147,8 +145,7 @@ def test_encode_rejects_bad_input_with_typed_errors(tmp_path):
 
 def test_encode_writes_what_the_cli_writes(tmp_path, latent_paint):
     out = tmp_path / "cli.brdfz"
-    subprocess.run([sys.executable, "-m", "brdfz.cli.main", "encode", PAINT, "-o", str(out), "--no-refine",
-                    "--no-correction", "-q"], check=True, cwd=REPO)
+    ok(run_main("encode", PAINT, "-o", out, "--no-refine", "--no-correction", "-q", cwd=REPO))
     api = tmp_path / "api.brdfz"
     brdfz.Archive([latent_paint]).save(api)
     assert latent_paint.name == "colodur_azure_4e_rgb" and latent_paint.kind == "latent"
@@ -182,12 +179,12 @@ def test_encode_settings_refuse_contradictions():
     assert encode_settings("mainnet").finetune_steps == 1500
 
 
+@pytest.mark.slow  # two table decodes
 def test_the_cli_decodes_what_the_api_decodes(tmp_path, latent_paint):
     lib = tmp_path / "one.brdfz"
     brdfz.Archive([latent_paint]).save(lib)
     out = tmp_path / "one.npy"
-    subprocess.run([sys.executable, "-m", "brdfz.cli.main", "decode", str(lib), "--format", "npy", "-o", str(out),
-                    "-q"], check=True, cwd=REPO)
+    ok(run_main("decode", lib, "--format", "npy", "-o", out, "-q", cwd=REPO))
     np.testing.assert_array_equal(np.load(out), latent_paint.table())
 
 
@@ -207,6 +204,7 @@ def test_a_latent_entry_decodes_to_a_table_and_evaluates_at_directions(latent_pa
     assert np.all(below == 0)
 
 
+@pytest.mark.slow
 def test_a_mainnet_entry_from_an_array_evaluates_its_own_network():
     gold = cached_analytic_table("ggx-gold")
     entry = brdfz.encode(gold.rgb, mode="mainnet", name="gold", refine=False, finetune_steps=30)
@@ -231,6 +229,7 @@ def test_docs_python_md_has_examples():
     assert len(_doc_blocks()) >= 3
 
 
+@pytest.mark.slow  # the examples encode at full settings
 def test_docs_python_md_examples_run(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))

@@ -6,16 +6,13 @@ import hashlib
 import json
 import os
 import shutil
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from brdfz.archive import Archive, LatentEntry, MainnetEntry, ModelEntry, read_archive, write_archive
-from brdfz.cli.main import main
 from brdfz.mainnet import random_layers
+from helpers import brdfz, run_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LIBRARY = os.path.join(ROOT, "spec", "vectors", "golden", "library.brdfz")
@@ -25,15 +22,8 @@ SHA = hashlib.sha256(MODEL).digest()
 
 def run(args, input=None):
     """(exit code, stdout bytes, stderr text) of ``brdfz ARGS`` run in-process."""
-    runner = CliRunner()
-    with runner.isolation(input=input) as streams:
-        out, err = streams[0], streams[1]
-        code = 0
-        try:
-            main(list(args))
-        except SystemExit as e:
-            code = e.code if isinstance(e.code, int) else 1
-        return code, out.getvalue(), err.getvalue().decode()
+    r = run_main(*args, input=input, text=False)
+    return r.returncode, r.stdout, r.stderr.decode()
 
 
 @pytest.fixture
@@ -267,12 +257,10 @@ def test_failed_write_leaves_no_temp_file_and_keeps_the_library(files, monkeypat
 
 def test_real_process_exit_codes(tmp_path):
     shutil.copy(LIBRARY, tmp_path / "lib.brdfz")
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    ok = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "ls", "lib.brdfz"], cwd=tmp_path, env=env,
-                        capture_output=True, text=True)
+    env = {"PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    ok = brdfz("ls", "lib.brdfz", cwd=tmp_path, env=env)
     assert ok.returncode == 0 and "blue-acrylic" in ok.stdout
-    bad = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "rm", "lib.brdfz", "nope"], cwd=tmp_path, env=env,
-                         capture_output=True, text=True)
+    bad = brdfz("rm", "lib.brdfz", "nope", cwd=tmp_path, env=env)
     assert bad.returncode == 1 and bad.stdout == ""
     assert bad.stderr == "brdfz: error: lib.brdfz: entry 'nope' not found\n"
     assert _listing(tmp_path) == ["lib.brdfz"]

@@ -6,7 +6,8 @@
   the reader accepts the writer can write back;
 - every single-byte flip of small valid files is detected (exhaustive, not sampled).
 
-About 3,000 hypothesis examples in all (plus about 50,000 exhaustive byte edits); BRDFZ_HYPOTHESIS_SCALE=0.2 (or 5) scales them.
+About 3,000 hypothesis examples in all under --full, a quarter of them in the fast tier (plus about 50,000
+exhaustive byte edits in both); BRDFZ_HYPOTHESIS_SCALE=0.2 (or 5) scales them instead.
 """
 
 from __future__ import annotations
@@ -32,7 +33,9 @@ from brdfz.archive.entries import UnknownEntry
 from brdfz.archive.metadata import SchemaViolation, decode_metadata, encode_metadata
 from brdfz.mainnet import random_layers
 
-SCALE = float(os.environ.get("BRDFZ_HYPOTHESIS_SCALE", "1"))
+import helpers
+
+SCALE = float(os.environ.get("BRDFZ_HYPOTHESIS_SCALE") or ("1" if helpers.FULL else "0.25"))
 VEC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "spec", "vectors")
 
 

@@ -11,7 +11,6 @@ import shutil
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from brdfz.archive import (
     Archive, InvalidEntryError, LatentEntry, MainnetEntry, ModelEntry, read_archive, write_archive,
@@ -22,8 +21,8 @@ from brdfz.archive.weights import decode_weights, encode_weights, payload_size
 from brdfz.archive.sizes import archive_costs, entry_cost, header_costs, standalone_size
 from brdfz.archive.storage import DEFAULT_LATENT_DTYPE, stored_form
 from brdfz.archive.varint import VarintError, decode_varint, encode_varint
-from brdfz.cli.main import cli
 from brdfz.mainnet import random_layers
+from helpers import analytic_files, cli
 
 VEC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "spec", "vectors")
 SHA = hashlib.sha256(b"a model").digest()
@@ -32,7 +31,7 @@ Z = np.array([0.8125, -1.5, 0.0, 2.25, -0.375, 1e-3, -3.0], np.float32)
 
 
 def run(*args):
-    r = CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+    r = cli(*args)
     return r.exit_code, r.output
 
 
@@ -304,11 +303,7 @@ def test_write_read_v2_file_on_disk(tmp_path):
 
 @pytest.fixture(scope="module")
 def analytic(tmp_path_factory):
-    from brdfz.corpus.analytic import materialize_analytic
-
-    d = tmp_path_factory.mktemp("v2cli")
-    materialize_analytic(str(d), names=["lambert-terracotta"])
-    return d / "lambert-terracotta.binary"
+    return analytic_files(tmp_path_factory.mktemp("v2cli"), ["lambert-terracotta"])[0]
 
 
 def test_encode_metadata_and_latent_dtype_options(analytic, tmp_path):

@@ -11,7 +11,7 @@ from brdfz.bench.render import LitSphere, psnr, table_rmse
 from brdfz.errors import BrdfzError
 
 
-from conftest import cached_analytic_table as _table  # noqa: E402
+from helpers import cached_analytic_table as _table  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("memoized_analytic_tables")
 

@@ -6,36 +6,15 @@ import os
 import numpy as np
 import pytest
 
-from brdfz.cli.main import main
-
-
-from conftest import cached_analytic_table as _table  # noqa: E402
+from helpers import cached_analytic_table as _table, run_main
 
 pytestmark = pytest.mark.usefixtures("memoized_analytic_tables")
 
 
-@pytest.fixture(autouse=True)
-def _reset_click_help_cache():
-    """click >= 8.1.8 caches each command's help option with the names of the first context that
-    built it (-h/--help when run through ``main``); reset it so that help rendered later in the
-    same process (the README's CLI reference test) does not depend on these tests having run."""
-    yield
-    from brdfz.cli.main import cli
-
-    def walk(cmd):
-        if hasattr(cmd, "_help_option"):
-            cmd._help_option = None
-        for sub in getattr(cmd, "commands", {}).values():
-            walk(sub)
-
-    walk(cli)
-
-
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    out = capsys.readouterr()
-    return e.value.code, out.out, out.err
+def run(argv):
+    """(exit code, stdout, stderr) of ``brdfz ARGV`` through the entry point, in this process."""
+    r = run_main(*argv)
+    return r.returncode, r.stdout, r.stderr
 
 
 FAST = ["--resolution", "40", "--lights", "64"]
@@ -53,12 +32,12 @@ def unavailable_method():
     METHODS.pop("unavailable-test")
 
 
-def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, capsys, monkeypatch, unavailable_method):
+def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, monkeypatch, unavailable_method):
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     j, md = tmp_path / "r.json", tmp_path / "r.md"
     code, out, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf,pca-k2,unavailable-test",
                           "--pca-train", "analytic", "--reference", str(tmp_path / "absent.npz"),
-                          "--json", str(j), "--markdown", str(md)] + FAST, capsys)
+                          "--json", str(j), "--markdown", str(md)] + FAST)
     assert code == 0, err
     assert "embedded analytic corpus" in err
     report = json.loads(j.read_text())  # strict JSON (no NaN/Infinity)
@@ -76,11 +55,11 @@ def test_bench_without_files_runs_on_the_analytic_corpus(tmp_path, capsys, monke
     assert "MEAN (1)" in out and "PSNR default" in out
     assert "skipped unavailable-test: needs weights" in out
     # outputs exist: refused without -f, before any work
-    code, _, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf", "--json", str(j)], capsys)
+    code, _, err = run(["bench", "--analytic", "ggx-red-plastic", "--methods", "npf", "--json", str(j)])
     assert code == 1 and "already exists" in err
 
 
-def test_repeated_runs_give_identical_psnrs(tmp_path, capsys, monkeypatch):
+def test_repeated_runs_give_identical_psnrs(tmp_path, monkeypatch):
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     from brdfz.bench.envmap import load_envmap
     from brdfz.bench.methods import BenchContext, Encoded, Method, METHODS, register_method
@@ -123,21 +102,21 @@ def test_repeated_runs_give_identical_psnrs(tmp_path, capsys, monkeypatch):
     assert " inf " in text_table(reports[0])
 
 
-def test_bad_envmap_is_a_one_line_error(tmp_path, capsys):
+def test_bad_envmap_is_a_one_line_error(tmp_path):
     bad = tmp_path / "bad.exr"
     bad.write_bytes(b"this is no exr")
-    code, out, err = run(["bench", "--envmap", str(bad), "--methods", "npf"], capsys)
+    code, out, err = run(["bench", "--envmap", str(bad), "--methods", "npf"])
     assert code == 1
     assert err.count("\n") == 1 and err.startswith("brdfz: error:") and "bad.exr" in err
-    code, out, err = run(["bench", "--envmap", str(tmp_path / "missing.exr")], capsys)
+    code, out, err = run(["bench", "--envmap", str(tmp_path / "missing.exr")])
     assert code == 1 and err.count("\n") == 1
-    code, out, err = run(["bench", "--methods", "no-such-method", "--analytic", "lambert-white"], capsys)
+    code, out, err = run(["bench", "--methods", "no-such-method", "--analytic", "lambert-white"])
     assert code == 1 and "unknown method" in err
-    code, out, err = run(["bench", "--analytic", "no-such-material"], capsys)
+    code, out, err = run(["bench", "--analytic", "no-such-material"])
     assert code == 1 and "unknown analytic material" in err
 
 
-def test_folder_input_ignores_stray_files_and_writes_images(tmp_path, capsys, monkeypatch):
+def test_folder_input_ignores_stray_files_and_writes_images(tmp_path, monkeypatch):
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     from brdfz.bench.exr import read_exr
     from brdfz.bench.png import read_png_size
@@ -156,7 +135,7 @@ def test_folder_input_ignores_stray_files_and_writes_images(tmp_path, capsys, mo
     plot = tmp_path / "plot.png"
     code, out, err = run(["bench", str(data), "--methods", "npf", "--envmap", str(env), "--envmap", "default",
                           "--images", str(images), "--plot", str(plot), "-v", "--resolution", "32",
-                          "--lights", "32"], capsys)
+                          "--lights", "32"])
     assert code == 0, err
     assert "ignoring" in err and "README.txt" in err
     assert "PSNR env" in out and "PSNR default" in out and "terracotta" in out
@@ -174,23 +153,24 @@ def test_folder_input_ignores_stray_files_and_writes_images(tmp_path, capsys, mo
     except ImportError:
         assert "matplotlib is not installed" in err and not plot.exists()
     # images exist now: refused without -f
-    code, _, err = run(["bench", str(data), "--methods", "npf", "--images", str(images)], capsys)
+    code, _, err = run(["bench", str(data), "--methods", "npf", "--images", str(images)])
     assert code == 1 and "already exists" in err
 
 
-def test_list_methods(capsys):
-    code, out, _ = run(["bench", "--list-methods"], capsys)
+def test_list_methods():
+    code, out, _ = run(["bench", "--list-methods"])
     assert code == 0
     for name in ("npf", "pca", "paper-np", "brdfz-latent", "brdfz-mainnet"):
         assert name in out
 
 
-def test_bench_with_no_arguments_is_a_labelled_demo(tmp_path, capsys, monkeypatch):
+@pytest.mark.slow  # the demo's 9 materials
+def test_bench_with_no_arguments_is_a_labelled_demo(tmp_path, monkeypatch):
     from brdfz.bench.demo import DEMO_ANALYTIC, DEMO_MEASURED, DEMO_METHODS, OOD_SPLIT, SEEN_SPLIT
 
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path / "cache"))
     j = tmp_path / "r.json"
-    code, out, err = run(["bench", "--methods", "npf", "--json", str(j)] + FAST, capsys)
+    code, out, err = run(["bench", "--methods", "npf", "--json", str(j)] + FAST)
     assert code == 0, err
     assert "a demo on 3 real measurements shipped with brdfz" in err and "saw in training" in err
     assert "Out-of-distribution check" in err and "README" in err

@@ -12,20 +12,17 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from brdfz.cli.main import main
-from test_bench_cli import _reset_click_help_cache  # noqa: F401  (an autouse fixture)
+from helpers import REPO, analytic_files, run_main
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SVG = "{http://www.w3.org/2000/svg}"
 FAST = ["--resolution", "16", "--lights", "8"]
 DIM_BITS = (1, 2, 3)
 
 
-def run(argv, capsys):
-    with pytest.raises(SystemExit) as e:
-        main(argv)
-    out = capsys.readouterr()
-    return e.value.code, out.out, out.err
+def run(argv):
+    """(exit code, stdout, stderr) of ``brdfz ARGV`` through the entry point, in this process."""
+    r = run_main(*argv)
+    return r.returncode, r.stdout, r.stderr
 
 
 def _dim_family():
@@ -55,10 +52,9 @@ def work(tmp_path_factory):
     from brdfz.bench.demo import demo_file
     from brdfz.bench.envmap import default_envmap
     from brdfz.bench.exr import write_exr
-    from brdfz.corpus.analytic import materialize_analytic
 
     d = tmp_path_factory.mktemp("curves")
-    materialize_analytic(str(d), names=["ggx-red-plastic"])
+    analytic_files(d, ["ggx-red-plastic"])
     shutil.copy(demo_file("aurora_white_rgb"), d / "aurora_white_rgb.bsdf")
     write_exr(str(d / "dusk.exr"), default_envmap().pixels[::2, ::2] * 0.5)
     return d
@@ -70,17 +66,15 @@ def bench_run(work):
     from brdfz.bench.methods import METHODS
 
     _dim_family()
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("BRDFZ_CACHE", str(work / "cache"))
-        mp.chdir(work)
-        argv = ["bench", "ggx-red-plastic.binary", "aurora_white_rgb.bsdf", "--methods", "npf,dim-test",
-                "--envmap", "default", "--envmap", "dusk.exr", "--curves", "c.svg", "--json", "r.json",
-                "--markdown", "report/r.md"] + FAST
-        os.makedirs(work / "report", exist_ok=True)
-        with pytest.raises(SystemExit) as e:
-            main(argv)
-    METHODS.pop("dim-test")
-    assert e.value.code == 0
+    argv = ["bench", "ggx-red-plastic.binary", "aurora_white_rgb.bsdf", "--methods", "npf,dim-test",
+            "--envmap", "default", "--envmap", "dusk.exr", "--curves", "c.svg", "--json", "r.json",
+            "--markdown", "report/r.md"] + FAST
+    os.makedirs(work / "report", exist_ok=True)
+    try:
+        r = run_main(*argv, cwd=work, env={"BRDFZ_CACHE": str(work / "cache")})
+    finally:
+        METHODS.pop("dim-test")
+    assert r.returncode == 0, r.stderr
     return work
 
 
@@ -143,7 +137,7 @@ def test_markdown_shows_the_figure_and_the_points(bench_run):
     assert "| dim-test | b3 | 1,000 | 3 KB |" in text and "| npf | npf | 3,264 | none |" in text
 
 
-def test_png_next_to_the_svg_or_a_note(bench_run, capsys):
+def test_png_next_to_the_svg_or_a_note(bench_run):
     try:
         import matplotlib  # noqa: F401
     except ImportError:
@@ -152,15 +146,15 @@ def test_png_next_to_the_svg_or_a_note(bench_run, capsys):
     assert (bench_run / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_curves_output_is_refused_without_f(bench_run, capsys, monkeypatch):
+def test_curves_output_is_refused_without_f(bench_run, monkeypatch):
     monkeypatch.chdir(bench_run)
-    code, _, err = run(["bench", "ggx-red-plastic.binary", "--methods", "npf", "--curves", "c.svg"] + FAST, capsys)
+    code, _, err = run(["bench", "ggx-red-plastic.binary", "--methods", "npf", "--curves", "c.svg"] + FAST)
     assert code == 1 and "c.svg" in err and "already exists" in err and err.count("\n") == 1
-    code, _, err = run(["bench", "ggx-red-plastic.binary", "--methods", "npf", "--curves", "c.png"] + FAST, capsys)
+    code, _, err = run(["bench", "ggx-red-plastic.binary", "--methods", "npf", "--curves", "c.png"] + FAST)
     assert code == 1 and "c.png" in err and "SVG" in err and err.count("\n") == 1
 
 
-def test_without_matplotlib_the_svg_comes_with_a_note(work, capsys, monkeypatch):
+def test_without_matplotlib_the_svg_comes_with_a_note(work, monkeypatch):
     import builtins
 
     real_import = builtins.__import__
@@ -173,21 +167,20 @@ def test_without_matplotlib_the_svg_comes_with_a_note(work, capsys, monkeypatch)
     monkeypatch.setattr(builtins, "__import__", no_matplotlib)
     monkeypatch.setenv("BRDFZ_CACHE", str(work / "cache"))
     monkeypatch.chdir(work)
-    code, _, err = run(["bench", "--analytic", "lambert-white", "--methods", "npf", "--curves", "lone.svg"] + FAST,
-                       capsys)
+    code, _, err = run(["bench", "--analytic", "lambert-white", "--methods", "npf", "--curves", "lone.svg"] + FAST)
     assert code == 0, err
     assert "matplotlib is not installed: lone.svg only, no PNG" in err
     assert (work / "lone.svg").is_file() and not (work / "lone.png").exists()
 
 
 @pytest.mark.slow  # one latent encode in each command (about 15 s each on 2 cores)
-def test_a_level_costs_the_bytes_of_the_file_brdfz_encode_writes(work, capsys, monkeypatch):
+def test_a_level_costs_the_bytes_of_the_file_brdfz_encode_writes(work, monkeypatch):
     monkeypatch.setenv("BRDFZ_CACHE", str(work / "cache"))
     monkeypatch.chdir(work)
-    code, _, err = run(["encode", "ggx-red-plastic.binary", "--level", "tiny", "-o", "tiny.brdfz", "-q"], capsys)
+    code, _, err = run(["encode", "ggx-red-plastic.binary", "--level", "tiny", "-o", "tiny.brdfz", "-q"])
     assert code == 0, err
     code, _, err = run(["bench", "ggx-red-plastic.binary", "--methods", "brdfz-level-tiny", "--json", "level.json",
-                        "-q"] + FAST, capsys)
+                        "-q"] + FAST)
     assert code == 0, err
     report = json.loads((work / "level.json").read_text())
     (row,) = report["results"]

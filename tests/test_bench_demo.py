@@ -12,7 +12,7 @@ from brdfz.bench.demo import DEMO_DIR, DEMO_MEASURED, demo_file, demo_materials,
 from brdfz.errors import BrdfzError
 from brdfz.formats.rgl import RglBsdf
 
-from conftest import REPO, need_shared
+from helpers import REPO, need_shared
 
 
 def test_each_shipped_measurement_is_the_file_its_provenance_names():

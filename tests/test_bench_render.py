@@ -18,7 +18,7 @@ from brdfz.errors import BrdfzError, FormatError
 RES, LIGHTS = 64, 128
 
 
-from conftest import cached_analytic_table as _table  # noqa: E402
+from helpers import cached_analytic_table as _table  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("memoized_analytic_tables")
 

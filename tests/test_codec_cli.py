@@ -1,35 +1,34 @@
-"""encode/decode end to end through the real CLI, the shipped model and ONNX Runtime."""
+"""encode/decode end to end through the real CLI, the shipped model and ONNX Runtime.
+
+``brdfz``: the installed entry point in a subprocess (the encode at full settings, stdin and stdout
+as pipes, exit codes); ``main``: the same entry point in this process (exit codes and stderr as
+users see them, bytes as in a process)."""
 
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from brdfz.brdf import merl_geometric_mask
-from brdfz.cli.main import cli
 from brdfz.formats.merl import FILE_BYTES, merl_bytes, read_merl
+from helpers import analytic_files, brdfz as _brdfz, cli as run, run_main
 
 
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
-    from brdfz.corpus.analytic import materialize_analytic
-
     d = tmp_path_factory.mktemp("codec")
-    materialize_analytic(str(d), names=["ggx-red-plastic", "lambert-terracotta"])
+    analytic_files(d, ["ggx-red-plastic", "lambert-terracotta"])
     return d
-
-
-def run(*args, input=None):
-    return CliRunner().invoke(cli, [str(a) for a in args], input=input, catch_exceptions=False)
 
 
 def brdfz(*args, input=None):
     """The installed entry point in a subprocess: exit codes and stderr exactly as users see them."""
-    return subprocess.run([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], input=input,
-                          capture_output=True, timeout=600)
+    return _brdfz(*args, input=input, text=False, timeout=600)
+
+
+def main(*args):
+    """The entry point in this process; stdout and stderr as bytes, as ``brdfz`` gives them."""
+    return run_main(*args, text=False)
 
 
 def log_rmse(a, b, weighted: bool = False):
@@ -62,6 +61,7 @@ def test_encode_keeps_input_and_writes_a_small_archive(work, encoded):
     assert r.exit_code == 0 and '"latent"' in r.output
 
 
+@pytest.mark.slow  # the quality of brdfz encode's defaults
 def test_decode_reproduces_the_table(work, encoded, tmp_path):
     out = tmp_path / "dec.binary"
     r = brdfz("decode", encoded, "-o", out)
@@ -84,20 +84,28 @@ def test_decode_reproduces_the_table(work, encoded, tmp_path):
     assert log_rmse(dec, ref, weighted=True) < 0.3
 
 
+@pytest.mark.slow
 def test_encoding_is_deterministic(work, encoded, tmp_path):
     again = tmp_path / "again.brdfz"
     assert brdfz("encode", work / "ggx-red-plastic.binary", "-o", again).returncode == 0
     assert again.read_bytes() == encoded.read_bytes()
 
 
-def test_stdin_to_stdout(work, encoded):
+@pytest.mark.parametrize("settings", [["--no-refine", "--no-correction"], pytest.param([], marks=pytest.mark.slow)],
+                         ids=["fast", "defaults"])
+def test_stdin_to_stdout(work, encoded, settings, tmp_path):
     data = (work / "ggx-red-plastic.binary").read_bytes()
-    r = brdfz("encode", "-", "--name", "ggx-red-plastic", input=data)
+    r = brdfz("encode", "-", "--name", "ggx-red-plastic", *settings, input=data)
     assert r.returncode == 0, r.stderr.decode()
     from brdfz.archive import Archive, read_archive
 
     piped = Archive.from_bytes(r.stdout).entries[0]
-    from_file = read_archive(str(encoded)).entries[0]
+    if settings:  # the file encoded with the same settings, in this process
+        same = tmp_path / "same.brdfz"
+        assert main("encode", work / "ggx-red-plastic.binary", *settings, "-o", same).returncode == 0
+    else:
+        same = encoded
+    from_file = read_archive(str(same)).entries[0]
     assert piped.name == from_file.name and np.array_equal(piped.z, from_file.z)
 
 
@@ -120,7 +128,7 @@ def test_bad_input_one_line_error_no_output(tmp_path, damage, analytic_tables):
         data[0:4] = np.array([91], "<i4").tobytes()
     bad = tmp_path / "bad.binary"
     bad.write_bytes(bytes(data))
-    r = brdfz("encode", bad)
+    r = main("encode", bad)
     err = r.stderr.decode().strip()
     assert r.returncode == 1 and len(err.splitlines()) == 1 and "bad.binary" in err
     assert "Traceback" not in err
@@ -137,27 +145,29 @@ def test_wrong_model_hash_is_a_clean_error(tmp_path):
     assert not (tmp_path / "alien.binary").exists()
 
 
+@pytest.mark.slow  # two encodes, three table decodes
 def test_library_embedded_model_and_formats(work, tmp_path):
     lib = tmp_path / "lib.brdfz"
-    r = brdfz("encode", work / "ggx-red-plastic.binary", work / "lambert-terracotta.binary", "-o", lib,
-              "--embed-model", "--no-refine")
+    r = main("encode", work / "ggx-red-plastic.binary", work / "lambert-terracotta.binary", "-o", lib,
+             "--embed-model", "--no-refine")
     assert r.returncode == 0, r.stderr.decode()
     names = run("ls", lib).output.split()
     assert "ggx-red-plastic" in names and "lambert-terracotta" in names
-    r = brdfz("decode", lib)
+    r = main("decode", lib)
     assert r.returncode == 1 and b"--all" in r.stderr
-    r = brdfz("decode", lib, "--all", "-o", tmp_path / "tables", "--format", "npy")
+    r = main("decode", lib, "--all", "-o", tmp_path / "tables", "--format", "npy")
     assert r.returncode == 0, r.stderr.decode()
     arr = np.load(tmp_path / "tables" / "lambert-terracotta.npy")
     assert arr.shape == (90, 90, 180, 3) and np.isnan(arr[~merl_geometric_mask()]).all()
     # the embedded decoder is the shipped one: it decodes the same table
-    r = brdfz("decode", lib, "-e", "lambert-terracotta", "-o", tmp_path / "t.exr", "--format", "exr")
+    r = main("decode", lib, "-e", "lambert-terracotta", "-o", tmp_path / "t.exr", "--format", "exr")
     assert r.returncode == 0 and (tmp_path / "t.exr").stat().st_size > 1000
 
 
+@pytest.mark.slow
 def test_sparse_input_still_encodes(work, tmp_path):
     out = tmp_path / "sparse.brdfz"
-    r = brdfz("encode", work / "lambert-terracotta.binary", "--fraction", "0.01", "-o", out, "--metadata", "full")
+    r = main("encode", work / "lambert-terracotta.binary", "--fraction", "0.01", "-o", out, "--metadata", "full")
     assert r.returncode == 0, r.stderr.decode()
     from brdfz.archive import read_archive
 

@@ -1,7 +1,7 @@
-"""brdfz convert --to mainnet through the real CLI: real latent encodes, real ONNX Runtime decodes."""
+"""brdfz convert --to mainnet through the real CLI: real latent encodes, real ONNX Runtime decodes.
 
-import subprocess
-import sys
+The library is encoded at brdfz encode's defaults and converted at length: the fast tier checks
+only the command's refusal of a missing library; --full runs the rest."""
 
 import numpy as np
 import pytest
@@ -10,11 +10,17 @@ from brdfz.archive import LatentEntry, MainnetEntry, read_archive
 from brdfz.bench.envmap import default_envmap
 from brdfz.bench.render import LitSphere, ReferenceScorer
 from brdfz.runtime.entry_table import decode_entry
+from helpers import analytic_files, brdfz as _brdfz, run_main
 
 
 def brdfz(*args, input=None):
-    return subprocess.run([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], input=input,
-                          capture_output=True, timeout=900)
+    """The entry point in a real process (its exit status and stderr)."""
+    return _brdfz(*args, input=input, text=False)
+
+
+def main(*args):
+    """The entry point in this process (stdout and stderr as bytes, as ``brdfz`` gives them)."""
+    return run_main(*args, text=False)
 
 
 def ok(r):
@@ -26,24 +32,22 @@ def ok(r):
 def lib(tmp_path_factory):
     """A library of one latent entry (a glossy GGX plastic, brdfz encode's defaults) and one
     mainnet entry (a Lambertian, encoded as a mainnet)."""
-    from brdfz.corpus.analytic import materialize_analytic
-
     d = tmp_path_factory.mktemp("convert")
-    materialize_analytic(str(d), names=["ggx-red-plastic", "lambert-terracotta"])
-    ok(brdfz("encode", d / "ggx-red-plastic.binary", "-o", d / "lib.brdfz"))
-    ok(brdfz("encode", d / "lambert-terracotta.binary", "--mode", "mainnet", "--no-refine", "--dtype", "float16",
-             "--finetune-steps", "20", "-o", d / "mainnet.brdfz"))
-    ok(brdfz("add", d / "lib.brdfz", d / "mainnet.brdfz"))
+    analytic_files(d, ["ggx-red-plastic", "lambert-terracotta"])
+    ok(main("encode", d / "ggx-red-plastic.binary", "-o", d / "lib.brdfz"))
+    ok(main("encode", d / "lambert-terracotta.binary", "--mode", "mainnet", "--no-refine", "--dtype", "float16",
+            "--finetune-steps", "20", "-o", d / "mainnet.brdfz"))
+    ok(main("add", d / "lib.brdfz", d / "mainnet.brdfz"))
     return d / "lib.brdfz"
-
 
 @pytest.fixture(scope="module")
 def converted(lib):
     out = lib.parent / "converted.brdfz"
-    r = ok(brdfz("convert", lib, "--to", "mainnet", "-o", out, "--finetune-steps", "300", "--json"))
+    r = ok(main("convert", lib, "--to", "mainnet", "-o", out, "--finetune-steps", "300", "--json"))
     return out, r
 
 
+@pytest.mark.slow  # brdfz encode's defaults, 300 steps
 def test_converts_the_latent_entry_into_a_mainnet_that_renders_like_it(lib, converted):
     out, r = converted
     before, after = read_archive(str(lib)), read_archive(str(out))
@@ -68,6 +72,7 @@ def test_converts_the_latent_entry_into_a_mainnet_that_renders_like_it(lib, conv
     assert [row["entry"] for row in rows] == ["ggx-red-plastic"]
 
 
+@pytest.mark.slow
 def test_mainnet_entries_pass_through_unchanged(lib, converted):
     before = read_archive(str(lib)).get("lambert-terracotta")
     after = read_archive(str(converted[0])).get("lambert-terracotta")
@@ -75,9 +80,10 @@ def test_mainnet_entries_pass_through_unchanged(lib, converted):
     assert after.quantized_bytes == before.quantized_bytes and after.metadata == before.metadata
 
 
+@pytest.mark.slow
 def test_conversion_is_deterministic(lib, tmp_path):
     a, b = tmp_path / "a.brdfz", tmp_path / "b.brdfz"
-    for out in (a, b):
+    for out in (a, b):  # two processes
         ok(brdfz("convert", lib, "--to", "mainnet", "-o", out, "--finetune-steps", "40", "-q"))
     assert a.read_bytes() == b.read_bytes()
 
@@ -89,6 +95,7 @@ def test_missing_library_is_a_one_line_error(tmp_path):
     assert "Traceback" not in err and not (tmp_path / "out.brdfz").exists()
 
 
+@pytest.mark.slow
 def test_no_latent_entries_is_an_error(lib, tmp_path):
     only_mainnet = lib.parent / "mainnet.brdfz"
     r = brdfz("convert", only_mainnet, "--to", "mainnet", "-o", tmp_path / "out.brdfz")
@@ -99,17 +106,18 @@ def test_no_latent_entries_is_an_error(lib, tmp_path):
     assert r.returncode == 1 and "no-such-entry" in r.stderr.decode()
 
 
+@pytest.mark.slow
 def test_never_overwrites_without_force(lib, tmp_path):
     copy = tmp_path / "lib.brdfz"
     copy.write_bytes(lib.read_bytes())
     existing = tmp_path / "existing.brdfz"
     existing.write_bytes(b"keep me")
-    r = brdfz("convert", copy, "--to", "mainnet", "-o", existing, "--finetune-steps", "10", "--dtype", "float16")
+    r = main("convert", copy, "--to", "mainnet", "-o", existing, "--finetune-steps", "10", "--dtype", "float16")
     assert r.returncode == 1 and "-f" in r.stderr.decode() and existing.read_bytes() == b"keep me"
     # In place: the latent entries would be replaced, so that needs -f too.
-    r = brdfz("convert", copy, "--to", "mainnet", "--finetune-steps", "10", "--dtype", "float16")
+    r = main("convert", copy, "--to", "mainnet", "--finetune-steps", "10", "--dtype", "float16")
     assert r.returncode == 1 and "-f" in r.stderr.decode() and copy.read_bytes() == lib.read_bytes()
-    ok(brdfz("convert", copy, "--to", "mainnet", "--finetune-steps", "10", "--dtype", "float16", "-f", "-q"))
+    ok(main("convert", copy, "--to", "mainnet", "--finetune-steps", "10", "--dtype", "float16", "-f", "-q"))
     assert isinstance(read_archive(str(copy)).get("ggx-red-plastic"), MainnetEntry)
-    ok(brdfz("convert", lib, "--to", "mainnet", "-o", existing, "--finetune-steps", "10", "--dtype", "float16", "-f", "-q"))
+    ok(main("convert", lib, "--to", "mainnet", "-o", existing, "--finetune-steps", "10", "--dtype", "float16", "-f", "-q"))
     assert isinstance(read_archive(str(existing)).get("ggx-red-plastic"), MainnetEntry)

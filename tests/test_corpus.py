@@ -69,6 +69,7 @@ def test_reference_eval_matches_the_released_convention(reference_npz):
     assert np.all(f[2] == 0)  # cos theta_i < 0 there
 
 
+@pytest.mark.slow  # one full table through the reference model
 def test_materialize_writes_merl_files(reference_npz, tmp_path):
     from brdfz.corpus.reference import ReferenceModel, materialize
     from brdfz.formats.merl import read_merl
@@ -84,7 +85,7 @@ def test_materialize_writes_merl_files(reference_npz, tmp_path):
 
 def test_nbrdf_tables_follow_the_fits_recipe(tmp_path):
     """NBRDF MERL tables (brdfz.corpus.nbrdf): the data README's evaluation, written as MERL files."""
-    from conftest import need_shared
+    from helpers import need_shared
 
     from brdfz.brdf import merl_geometric_mask
     from brdfz.corpus.nbrdf import NbrdfFits, materialize_nbrdf

@@ -56,6 +56,7 @@ def test_appearance_path_checks_its_corrections():
         appearance_path(toy_space(), [1.0, 0.0], [0.0, 1.0], corrections=[None] * 3, nodes=5)
 
 
+@pytest.mark.slow
 def test_released_pair_whose_line_dips_blends_monotonically_along_the_appearance_path(reference_npz):
     """green-plastic -> tungsten-carbide (released latents, the default model): on the line the
     albedo falls from 0.075 to 0.045 at t = 0.6 and rises to 0.068; on the appearance path (6 nodes

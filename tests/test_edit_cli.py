@@ -5,36 +5,16 @@ model's encoder (the paper's released model, which ships 21 trait directions); s
 """
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from brdfz.archive import Archive, LatentEntry, MainnetEntry, read_archive, write_archive
-from brdfz.cli.main import cli
+from helpers import REPO, analytic_files, brdfz, cli as run, one_line_error, run_main
 
 MATERIALS = ["lambert-white", "ggx-red-plastic", "beckmann-gray-rough"]
-
-
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
-
-
-def brdfz(*args):
-    """The entry point in a subprocess: exit status and stderr exactly as users see them."""
-    return subprocess.run([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], capture_output=True,
-                          timeout=600, text=True)
-
-
-def one_line_error(r, *parts):
-    assert r.returncode == 1, (r.stdout, r.stderr)
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("brdfz: error: "), r.stderr
-    for p in parts:
-        assert p in lines[0], lines[0]
-    assert "Traceback" not in r.stderr
+# brdfz: the entry point in a subprocess (exit status and stderr exactly as users see them);
+# run_main: the same entry point in this process (the same exit status and stderr).
 
 
 @pytest.fixture(scope="module")
@@ -105,12 +85,13 @@ def test_mix_along_the_geodesic_halves_the_path_in_the_decoders_output(work):
 
     assert balance(z_of(geo)) < 0.5 * balance(z_of(line)), (balance(z_of(geo)), balance(z_of(line)))
     assert read_archive(str(geo))["mix"].metadata["extra"]["mix"]["path"] == "geodesic"
-    one_line_error(brdfz("mix", a, b, work / "beckmann-gray-rough.brdfz", "--path", "geodesic", "-o", work / "g3.brdfz"),
+    one_line_error(run_main("mix", a, b, work / "beckmann-gray-rough.brdfz", "--path", "geodesic", "-o", work / "g3.brdfz"),
                    "two inputs")
-    one_line_error(brdfz("mix", a, b, "-t", "1.5", "--path", "geodesic", "-o", work / "g3.brdfz"), "t in [0, 1]")
+    one_line_error(run_main("mix", a, b, "-t", "1.5", "--path", "geodesic", "-o", work / "g3.brdfz"), "t in [0, 1]")
     assert not (work / "g3.brdfz").exists()
 
 
+@pytest.mark.slow
 def test_mix_along_the_appearance_path_is_halfway_in_brightness(work):
     """--path appearance: its steps are equal in brightness (the mean luminance of the directional
     albedo is a coordinate of its metric), so t = 0.5 is halfway between the ends' brightness (the
@@ -129,9 +110,9 @@ def test_mix_along_the_appearance_path_is_halfway_in_brightness(work):
     ba, bb, bm = bright(a), bright(b), bright(mid)
     assert abs(bm - 0.5 * (ba + bb)) < 0.1 * abs(ba - bb), (ba, bm, bb)
     assert read_archive(str(mid))["mix"].metadata["extra"]["mix"]["path"] == "appearance"
-    one_line_error(brdfz("mix", a, b, work / "beckmann-gray-rough.brdfz", "--path", "appearance",
+    one_line_error(run_main("mix", a, b, work / "beckmann-gray-rough.brdfz", "--path", "appearance",
                          "-o", work / "a3.brdfz"), "an appearance blend takes two inputs")
-    one_line_error(brdfz("mix", a, b, "-t", "-0.2", "--path", "appearance", "-o", work / "a3.brdfz"), "t in [0, 1]")
+    one_line_error(run_main("mix", a, b, "-t", "-0.2", "--path", "appearance", "-o", work / "a3.brdfz"), "t in [0, 1]")
     assert not (work / "a3.brdfz").exists()
 
 
@@ -150,12 +131,12 @@ def test_mix_refuses_mainnet_entries_and_other_models(work):
 
     mn = work / "mainnet.brdfz"
     write_archive(Archive([MainnetEntry("net", random_layers(seed=3), "float16")]), str(mn), force=True)
-    one_line_error(brdfz("mix", work / "lambert-white.brdfz", mn, "-o", work / "x.brdfz"),
+    one_line_error(run_main("mix", work / "lambert-white.brdfz", mn, "-o", work / "x.brdfz"),
                    "mainnet entry", "not a latent")
     z = z_of(work / "lambert-white.brdfz").astype(np.float32)
     other = work / "other-model.brdfz"
     write_archive(Archive([LatentEntry("alien", z, bytes(range(32)), "some-other-model")]), str(other), force=True)
-    one_line_error(brdfz("mix", work / "lambert-white.brdfz", other, "-o", work / "x.brdfz"),
+    one_line_error(run_main("mix", work / "lambert-white.brdfz", other, "-o", work / "x.brdfz"),
                    "different models")
     assert not (work / "x.brdfz").exists()
 
@@ -219,9 +200,9 @@ def test_an_edit_that_creates_energy_is_warned_about(work):
 
 def test_edit_errors(work):
     src = work / "ggx-red-plastic.brdfz"
-    one_line_error(brdfz("edit", src, "--trait", "glossy", "-o", work / "e.brdfz"), "NAME=AMOUNT")
-    one_line_error(brdfz("edit", src, "--trait", "shiny=1", "-o", work / "e.brdfz"), "no trait 'shiny'")
-    one_line_error(brdfz("edit", src, "--trait", "glossy=lots", "-o", work / "e.brdfz"), "not a number")
+    one_line_error(run_main("edit", src, "--trait", "glossy", "-o", work / "e.brdfz"), "NAME=AMOUNT")
+    one_line_error(run_main("edit", src, "--trait", "shiny=1", "-o", work / "e.brdfz"), "no trait 'shiny'")
+    one_line_error(run_main("edit", src, "--trait", "glossy=lots", "-o", work / "e.brdfz"), "not a number")
     assert not (work / "e.brdfz").exists()
 
 
@@ -231,8 +212,6 @@ def _model_without_traits(folder):
     import hashlib
     import os
     import shutil
-
-    from conftest import REPO
 
     shutil.copytree(os.path.join(REPO, "brdfz", "models", "npbrdf"), folder)
     decoder = folder / "decoder.onnx"
@@ -248,17 +227,15 @@ def _model_without_traits(folder):
 
 def test_a_model_without_traits_says_so(work):
     """Traits belong to the model they were made for: a model folder without them says so."""
-    from brdfz.corpus.analytic import materialize_analytic
-
     model = _model_without_traits(work / "no-traits-model")
-    materialize_analytic(str(work), names=["ggx-red-plastic"])
+    analytic_files(work, ["ggx-red-plastic"])
     out = work / "no-traits.brdfz"
-    r = brdfz("encode", work / "ggx-red-plastic.binary", "--model", model, "--embed-model", "--no-refine",
+    r = run_main("encode", work / "ggx-red-plastic.binary", "--model", model, "--embed-model", "--no-refine",
               "--no-correction", "-o", out, "-q")
     assert r.returncode == 0, r.stderr
-    one_line_error(brdfz("edit", out, "--trait", "glossy=0.5", "-o", work / "no-traits-edit.brdfz"),
+    one_line_error(run_main("edit", out, "--trait", "glossy=0.5", "-o", work / "no-traits-edit.brdfz"),
                    "has no trait directions")
-    one_line_error(brdfz("edit", out, "--list-traits"), "has no trait directions")
+    one_line_error(run_main("edit", out, "--list-traits"), "has no trait directions")
     assert not (work / "no-traits-edit.brdfz").exists()
 
 
@@ -296,13 +273,14 @@ def test_near_orders_by_latent_distance_and_renders(work):
 
 
 def test_info_reports_the_directional_albedo(work):
-    from brdfz.edit.albedo import directional_albedo
+    from brdfz.render.energy import grazing_albedo
 
     path = work / "ggx-red-plastic.brdfz"
     doc = json.loads(run("info", path, "--json").output)
     e = doc["entries"][0]
     s, entry = space_and_entry(path)
-    assert abs(e["albedo_max"] - directional_albedo(s.entry_brdf(entry)).max) < 1e-3
+    # the encoder's energy check: from the normal down to 89.9 degrees
+    assert abs(e["albedo_max"] - grazing_albedo(s.entry_brdf(entry)).max) < 1e-3
     assert 0 < e["albedo_max"] < 1
     assert "energy:    max directional albedo" in run("info", path).output
     # no model for the entry: info still works and says why there is no number

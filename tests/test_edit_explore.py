@@ -2,26 +2,22 @@
 
 import json
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from brdfz.archive import read_archive
 from brdfz.bench.png import read_png_size
-from brdfz.cli.main import cli
 from brdfz.edit.explore import MARKER, pca_2d
 from brdfz.edit.viewer import DECODED_GRID
+from helpers import brdfz, cli
 
 MATERIALS = ["lambert-white", "lambert-terracotta", "ggx-red-plastic", "ggx-blue-gloss", "beckmann-gray-rough"]
 SMALL = ["--resolution", "20", "--step-resolution", "12", "--lights", "4", "--pairs", "1", "--steps", "2",
          "--neighbours", "3"]
 
 
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+run = cli
 
 
 @pytest.fixture(scope="module")
@@ -85,14 +81,14 @@ def test_site_is_deterministic(library, site, tmp_path):
 def test_output_folder_rules(library, tmp_path):
     out = tmp_path / "s"
     assert run("explore", library, "-o", out, *SMALL).exit_code == 0
-    r = CliRunner().invoke(cli, ["explore", str(library), "-o", str(out), *SMALL])
+    r = cli("explore", library, "-o", out, *SMALL, catch_exceptions=True)
     assert r.exit_code != 0 and "already exists" in str(r.exception)
     assert run("explore", library, "-o", out, *SMALL, "-f").exit_code == 0  # its own site: replaced
     assert (out / MARKER).exists()
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "precious.txt").write_text("keep")
-    r = CliRunner().invoke(cli, ["explore", str(library), "-o", str(foreign), "-f", *SMALL])
+    r = cli("explore", library, "-o", foreign, "-f", *SMALL, catch_exceptions=True)
     assert r.exit_code != 0 and "did not write" in str(r.exception)
     assert (foreign / "precious.txt").read_text() == "keep"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temp folder left
@@ -108,6 +104,7 @@ def test_pca_is_deterministic_and_centred():
     np.testing.assert_allclose(xy2[::-1], xy, atol=1e-9)  # same signs whatever the order
 
 
+@pytest.mark.slow
 def test_page_in_headless_chromium(site, tmp_path):
     """Load the page from disk, click an entry, check the neighbours shown, blend, screenshot."""
     from brdfz.edit.browser import unavailable, visit
@@ -160,8 +157,7 @@ def test_a_library_without_brdf_entries_is_refused(tmp_path):
 
     lib = tmp_path / "empty.brdfz"
     write_archive(Archive([]), str(lib))
-    r = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "explore", str(lib), "-o", str(tmp_path / "s")],
-                       capture_output=True, text=True)
+    r = brdfz("explore", lib, "-o", tmp_path / "s")
     assert r.returncode == 1 and r.stdout == ""
     assert r.stderr.count("\n") == 1 and str(lib) in r.stderr and "no latent or mainnet entry" in r.stderr
     assert not (tmp_path / "s").exists()

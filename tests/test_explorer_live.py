@@ -14,8 +14,6 @@ import re
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-from conftest import shared_path
 
 from brdfz.archive import Archive, LatentEntry, read_archive, write_archive
 from brdfz.archive.entries import CORRECTION_GAIN_OFFSET
@@ -26,6 +24,9 @@ from brdfz.edit.viewer import (
     DECODED_GRID, GridNet, entry_decoder, entry_net, entry_view, grid_b64, incidence_plane, live_lights, point_lights,
     render_live, slice_angles,
 )
+from helpers import cli, shared_path
+
+pytestmark = pytest.mark.slow  # a browser (headless Chromium, software WebGL2)
 
 LIVE = ["--live-resolution", "96", "--live-lights", "16"]
 SMALL = ["--resolution", "20", "--step-resolution", "12", "--lights", "4", "--pairs", "1", "--steps", "1",
@@ -39,7 +40,7 @@ DECODER_DB = 45.0
 
 
 def run(*args):
-    r = CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+    r = cli(*args)
     assert r.exit_code == 0, r.output
     return r
 

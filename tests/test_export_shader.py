@@ -8,16 +8,14 @@ import shutil
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-from conftest import need_shared
 
 from brdfz.archive import Archive, MainnetEntry, read_archive, write_archive
-from brdfz.cli.main import main
 from brdfz.export import c_source, float32_literal, glsl_source
 from brdfz.export.check import (
     CProgram, WebGLEvaluator, all_pairs, c_compiler, direction_pairs, eval_c, reference_eval, relative_error,
     webgl_unavailable,
 )
+from helpers import need_shared, run_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GOLDEN = sorted(glob.glob(os.path.join(ROOT, "spec", "vectors", "golden", "*mainnet*.brdfz")))
@@ -33,14 +31,8 @@ C_TOLERANCE = 1e-4     # against the float64 network (the C code accumulates in 
 
 def run(args):
     """(exit code, stdout text, stderr text) of ``brdfz ARGS`` run in-process."""
-    runner = CliRunner()
-    with runner.isolation() as streams:
-        code = 0
-        try:
-            main([str(a) for a in args])
-        except SystemExit as e:
-            code = e.code if isinstance(e.code, int) else 1
-        return code, streams[0].getvalue().decode(), streams[1].getvalue().decode()
+    r = run_main(*args)
+    return r.returncode, r.stdout, r.stderr
 
 
 def golden_entries():
@@ -156,6 +148,7 @@ def test_c_matches_the_reference_on_golden_entries(pairs):
         check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, FLOOR, f"C {e!r} vs float32 network")
 
 
+@pytest.mark.slow  # four mainNet fits
 @pytest.mark.skipif(c_compiler() is None, reason="needs a C compiler (gcc or cc)")
 def test_c_matches_the_reference_on_real_entries_in_every_dtype(pairs, real_entries):
     groups, (wi, wo) = pairs
@@ -200,6 +193,7 @@ def webgl():
         yield ev
 
 
+@pytest.mark.slow  # a browser
 def test_glsl_matches_the_reference_in_webgl2(webgl, pairs, real_entries):
     """Golden entries (every dtype), a net of odd literals, and the real fits: every dtype and
     every material once (dtype k from material k mod 4; one compilation takes seconds here)."""
@@ -211,6 +205,7 @@ def test_glsl_matches_the_reference_in_webgl2(webgl, pairs, real_entries):
         check_agreement(groups, got, reference_eval(e, wi, wo), GLSL_TOLERANCE, FLOOR, f"GLSL {e!r}")
 
 
+@pytest.mark.slow  # a browser
 def test_two_prefixed_glsl_materials_compile_in_one_shader(webgl, pairs, tmp_path):
     groups, (wi, wo) = pairs
     a, b = golden_entries()[1:3]
@@ -226,6 +221,7 @@ def test_two_prefixed_glsl_materials_compile_in_one_shader(webgl, pairs, tmp_pat
     assert not np.array_equal(results[0], results[1])
 
 
+@pytest.mark.slow  # a browser
 def test_glsl_that_does_not_compile_is_reported(webgl, pairs):
     _, (wi, wo) = pairs
     with pytest.raises(RuntimeError, match="compile"):

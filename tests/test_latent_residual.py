@@ -83,6 +83,7 @@ def runtime():
     return NPRuntime()
 
 
+@pytest.mark.slow  # two table decodes
 def test_decode_adds_the_residual_to_the_decoders_mapped_output(runtime):
     from brdfz.runtime.entry_table import decode_entry
 
@@ -147,6 +148,7 @@ def test_an_rgl_files_samples_fit_targets_its_measured_values(runtime):
     assert np.all(y[n:] <= top[None] + 1e-5)
 
 
+@pytest.mark.slow
 def test_the_renderers_evaluation_sees_the_residual(runtime, monkeypatch):
     from brdfz.render.material import brdf_from_entry
 

@@ -10,25 +10,18 @@ import json
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 from brdfz.archive import LatentEntry, MainnetEntry, read_archive
-from brdfz.cli.main import cli
 from brdfz.levels import LEVELS, entry_bytes, get_level, level_of_entry, predicted_bytes, resize_layers
 from brdfz.mainnet import DEFAULT_WIDTHS, init_layers, mainnet_eval as mainnet_eval_numpy
+from helpers import analytic_files, cli as run
 
 
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
-    from brdfz.corpus.analytic import materialize_analytic
-
     d = tmp_path_factory.mktemp("levels")
-    materialize_analytic(str(d), names=["ggx-red-plastic"])
+    analytic_files(d, ["ggx-red-plastic"])
     return d
-
-
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
 
 
 def encode_rows(*args):
@@ -63,6 +56,7 @@ def test_resize_widens_exactly_and_prunes_to_shape():
     assert resize_layers(net, (4, 16, 16, 3), x) is None  # another depth
 
 
+@pytest.mark.slow  # the residual fitted at full length
 def test_level_small_is_the_latent_with_a_residual_network_and_info_shows_it(work, tmp_path):
     from brdfz.runtime.entry_table import decode_entry
     from brdfz.formats.merl import read_merl
@@ -102,6 +96,7 @@ def test_level_small_is_the_latent_with_a_residual_network_and_info_shows_it(wor
     assert doc["entries"][0]["residual"]["widths"] == [4, 8, 8, 3]
 
 
+@pytest.mark.slow
 def test_level_small_stores_the_latent_alone_when_the_residual_does_not_render_better(work, tmp_path):
     out = tmp_path / "small0.brdfz"
     # zero steps: the residual stays zero, which renders exactly as the latent, so it is not kept
@@ -111,6 +106,7 @@ def test_level_small_stores_the_latent_alone_when_the_residual_does_not_render_b
     assert rows[0]["level"] == "tiny" == level_of_entry(e)
 
 
+@pytest.mark.slow
 def test_max_bytes_picks_the_largest_level_that_fits(work, tmp_path):
     out = tmp_path / "b300.brdfz"
     rows = encode_rows(work / "ggx-red-plastic.binary", "--max-bytes", "300", "-o", out)
@@ -122,6 +118,7 @@ def test_max_bytes_picks_the_largest_level_that_fits(work, tmp_path):
     assert not (tmp_path / "no.brdfz").exists()
 
 
+@pytest.mark.slow
 def test_target_psnr_takes_the_smallest_level_that_reaches_it(work, tmp_path):
     src = work / "ggx-red-plastic.binary"
     easy = encode_rows(src, "--target-psnr", "0", "--max-bytes", "1100", "--finetune-steps", "0",
@@ -149,6 +146,7 @@ def test_default_encode_is_unchanged_and_knob_conflicts_are_usage_errors(work, t
     assert r.exit_code == 2
 
 
+@pytest.mark.slow
 def test_max_bytes_keeps_the_latent_when_it_renders_better(work, tmp_path):
     rows = encode_rows(work / "ggx-red-plastic.binary", "--max-bytes", "1100", "--finetune-steps", "0",
                        "-o", tmp_path / "b1100.brdfz")

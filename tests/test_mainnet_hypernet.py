@@ -1,4 +1,7 @@
-"""The hyperNet (torch): distillation, ONNX export, mainnet encoding through it, the CLI."""
+"""The hyperNet (torch): distillation, ONNX export, mainnet encoding through it, the CLI.
+
+What needs the tiny model trained here runs with --full; the fast tier checks the hyperNet's start,
+the latent sampler and the interpolant's points."""
 
 import json
 import os
@@ -85,6 +88,7 @@ def test_initial_hypernet_output_is_a_live_mainnet():
     np.testing.assert_allclose(mainnet_forward(p[:1], x)[0].detach().numpy(), ref, rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow  # the tiny model's training
 def test_distillation_reduces_the_loss(tiny):
     hist = tiny["history"]
     assert hist[0]["step"] == 0 and hist[-1]["step"] == 40
@@ -102,6 +106,7 @@ def test_latent_sampler_covers_the_training_distribution():
     np.testing.assert_allclose(z.std(0) / lat.std(0), 1, atol=0.35)
 
 
+@pytest.mark.slow  # the tiny model's training
 def test_export_writes_an_onnx_hypernet_matching_torch(tiny):
     from brdfz.runtime.session import make_session
 
@@ -121,6 +126,7 @@ def test_export_writes_an_onnx_hypernet_matching_torch(tiny):
         np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4 * float(np.abs(want).max()))
 
 
+@pytest.mark.slow  # the tiny model's training
 def test_mainnet_from_latent_is_deterministic_and_improves(tiny):
     rt = NPRuntime(tiny["folder"])
     o = observations("ggx-red-plastic", 8000, seed=5)
@@ -141,6 +147,7 @@ def test_mainnet_from_latent_is_deterministic_and_improves(tiny):
     assert info0["mainnet_mapped_rmse"] == info0["hypernet_mapped_rmse"]
 
 
+@pytest.mark.slow  # the tiny model's training
 def test_model_without_hypernet_is_a_model_error(tiny):
     rt = NPRuntime(tiny["bare"])
     x = merl_grid_features()[:100]
@@ -148,6 +155,7 @@ def test_model_without_hypernet_is_a_model_error(tiny):
         M.mainnet_from_latent(rt, np.zeros(7, np.float32), x, np.ones((100, 3), np.float32), Settings())
 
 
+@pytest.mark.slow  # the tiny model's training
 def test_hypernet_of_another_decoder_is_refused(tiny, tmp_path):
     folder = str(tmp_path / "m")
     shutil.copytree(tiny["folder"], folder)
@@ -160,6 +168,7 @@ def test_hypernet_of_another_decoder_is_refused(tiny, tmp_path):
         M.hypernet_layers(NPRuntime(folder), np.zeros(7, np.float32))
 
 
+@pytest.mark.slow  # three fits
 def test_encode_and_decode_a_mainnet_entry(tiny):
     from brdfz.archive import MainnetEntry, entry_size
     from brdfz.codec import EncodeSettings, encode_observations
@@ -179,6 +188,7 @@ def test_encode_and_decode_a_mainnet_entry(tiny):
     assert np.array_equal(table.stored, ref.stored)
 
 
+@pytest.mark.slow  # the tiny model's training
 def test_cli_train_hypernet(tiny, tmp_path, monkeypatch):
     import click.testing
 
@@ -224,6 +234,7 @@ def _other_model(tmp_path) -> str:
     return folder
 
 
+@pytest.mark.slow  # two fits of 300 steps
 def test_dense_interpolant_points_cover_what_the_observations_leave_out(tiny):
     """Observations with nothing beyond theta_d = 50 deg (as an RGL pattern is sparse near grazing):
     the source's own continuous BRDF, added as fine-tuning points, fixes the fit there."""

@@ -29,9 +29,9 @@ def runtime():
 
 @pytest.fixture(scope="module")
 def analytic_obs():
-    from brdfz.corpus.analytic import analytic_table
+    from helpers import cached_analytic_table
 
-    return analytic_table("ggx-red-plastic").to_observations()
+    return cached_analytic_table("ggx-red-plastic").to_observations()
 
 
 @pytest.fixture(scope="module")
@@ -42,23 +42,21 @@ def rgl_obs():
 
 
 def scored(monkeypatch):
-    """Record every score fit_input computes (score, network, renders it was scored by), and the
-    renders the candidates are compared by."""
-    seen, choice = [], []
-    real = input_fit.check_psnr_of_layers
-    real_choice = input_fit.choice_renders
+    """Record every score the candidates are compared by (score, network, the renders it was
+    scored by: runtime.truth's path-traced view of the CHECK environments)."""
+    from brdfz.runtime import truth
 
-    def spy(obs, layers, check=None):
-        v = real(obs, layers, check)
-        seen.append((v, layers, check))
+    seen, choice = [], []
+    real = truth.TruthRenders.score_layers
+
+    def spy(self, layers):
+        v = real(self, layers)
+        seen.append((v, layers, self))
+        if self not in choice:
+            choice.append(self)
         return v
 
-    def spy_choice(obs):
-        choice.append(real_choice(obs))
-        return choice[-1]
-
-    monkeypatch.setattr(input_fit, "check_psnr_of_layers", spy)
-    monkeypatch.setattr(input_fit, "choice_renders", spy_choice)
+    monkeypatch.setattr(truth.TruthRenders, "score_layers", spy)
     return seen, choice
 
 
@@ -71,6 +69,7 @@ def compared(seen, choice):
     return [(v, L) for v, L, r in seen if r is choice[0]]
 
 
+@pytest.mark.slow
 def test_a_table_input_stores_the_best_rendering_candidate(monkeypatch, runtime, analytic_obs):
     # On one core every network scored is a candidate (on two the table's mapped fit is scored
     # beside the highlight fit and kept only when that renders worse than its start; the
@@ -83,12 +82,12 @@ def test_a_table_input_stores_the_best_rendering_candidate(monkeypatch, runtime,
     cands = compared(seen, choice)
     best = max(v for v, _ in cands)
     assert any(same(layers, L) for v, L in cands if v == best)
-    # the stored score is the shipped CHECK renders' (32 lights), not the comparison's (512)
-    assert choice[0].bins.size > input_fit.check_renders(analytic_obs).bins.size
+    # the stored score is the shipped CHECK renders', not the path-traced comparison's
     monkeypatch.undo()
     assert info["check_psnr"] == pytest.approx(input_fit.check_psnr_of_layers(analytic_obs, layers), abs=0.01)
 
 
+@pytest.mark.slow
 def test_an_rgl_file_also_tries_the_fit_to_its_samples(monkeypatch, runtime, rgl_obs):
     calls = []
     real = input_fit._samples_fit
@@ -121,6 +120,7 @@ def test_other_topologies_start_from_the_resized_hypernet(runtime, analytic_obs)
         input_fit.check_psnr_of_layers(analytic_obs, small), abs=0.05)
 
 
+@pytest.mark.slow
 def test_the_same_input_gives_the_same_network(runtime, analytic_obs):
     z, _ = runtime.encode(analytic_obs, seed=0)
     a, ia = input_fit.fit_input(analytic_obs, runtime, z, DEFAULT_WIDTHS, "mixed8", STEPS)
@@ -128,6 +128,7 @@ def test_the_same_input_gives_the_same_network(runtime, analytic_obs):
     assert same(a, b) and ia == ib
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("source", ["rgl", "table"])
 def test_side_by_side_fits_give_what_one_after_the_other_gives(monkeypatch, runtime, rgl_obs, analytic_obs, source):
     """On two cores the fits run in threads (an RGL file's two candidates; a table's mapped fit
@@ -181,6 +182,7 @@ main()
 """
 
 
+@pytest.mark.slow  # two processes, two fits
 def test_the_archive_does_not_depend_on_torch_being_installed(tmp_path):
     pytest.importorskip("torch")
     args = ["encode", "--mode", "mainnet", "--finetune-steps", str(STEPS), DEMO_RGL, "-q", "-o"]

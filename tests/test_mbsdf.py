@@ -216,10 +216,11 @@ def test_decode_errors_via_cli_leave_no_output(work, tmp_path):
     r = cli("decode", work / "mn.brdfz", "--format", "mbsdf", "-e", "nope", "-o", out)
     err = r.stderr.decode().strip()
     assert r.returncode == 1 and err.splitlines() == [f"brdfz: error: {work / 'mn.brdfz'}: entry 'nope' not found"]
-    # an unknown format is a usage error (click's exit status 2, as for every option), nothing written
+    # an unknown format: one line naming the file, exit 1, nothing written
     r = cli("decode", work / "mn.brdfz", "--format", "mbsdfx", "-o", out)
-    err = r.stderr.decode()
-    assert r.returncode == 2 and "'mbsdfx' is not one of" in err and "Traceback" not in err
+    err = r.stderr.decode().strip()
+    assert r.returncode == 1 and err.splitlines() == [
+        f"brdfz: error: {work / 'mn.brdfz'}: unknown output format 'mbsdfx' (one of binary, npy, exr, mbsdf, bsdf)"]
     # an existing output is kept without -f, replaced with it
     out.write_bytes(b"keep")
     r = cli("decode", work / "mn.brdfz", "--format", "mbsdf", "-o", out)

@@ -46,6 +46,7 @@ def _session(folder, key):
         return make_session(f.read(), 1)
 
 
+@pytest.mark.slow  # the conversion (the fixture)
 def test_decoder_graph_matches_numpy_evaluation(released, converted, rng):
     x = rng.random((3000, 4)).astype(np.float32)
     for k in (0, 57, 140):
@@ -55,6 +56,7 @@ def test_decoder_graph_matches_numpy_evaluation(released, converted, rng):
         np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-5 * np.abs(want).max())
 
 
+@pytest.mark.slow
 def test_encoder_and_aggregator_match_numpy_evaluation(released, converted, rng):
     obs = np.concatenate([rng.random((2000, 4)), rng.random((2000, 3)) * 3], axis=1).astype(np.float32)
     h = _dense(obs.astype(np.float64), released, "enc", 3)
@@ -69,6 +71,7 @@ def test_encoder_and_aggregator_match_numpy_evaluation(released, converted, rng)
     np.testing.assert_allclose(lv, lv_want, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_shipped_folder_is_the_converters_output(converted):
     for key in ("decoder", "encoder", "aggregator"):
         with open(os.path.join(converted, f"{key}.onnx"), "rb") as a, open(os.path.join(SHIPPED, f"{key}.onnx"), "rb") as b:
@@ -119,6 +122,7 @@ def test_shipped_folder_needs_no_shared_data():
     assert os.path.isfile(os.path.join(SHIPPED, "MODEL_CARD.md"))
 
 
+@pytest.mark.slow
 def test_full_grid_encoding_matches_the_numpy_reference(reference_npz, monkeypatch):
     """With every valid entry fed, the estimate of the full-grid mean is the released encoder's exact input."""
     import brdfz.runtime.model as M
@@ -155,6 +159,7 @@ def test_converter_rejects_bad_inputs_and_keeps_folders(tmp_path, reference_npz)
     assert (tmp_path / "exists" / "model.json").read_text() == "{}"
 
 
+@pytest.mark.slow  # three processes, one conversion
 def test_import_model_cli(tmp_path, reference_npz):
     import subprocess
     import sys

@@ -19,7 +19,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import need_shared
+from helpers import need_shared
 from native_support import build_native
 
 RTOL = 1e-4

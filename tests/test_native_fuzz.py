@@ -17,6 +17,8 @@ from native_support import NATIVE, VECTORS, compiler, make, need_zstd_header, py
 
 PER_SEED = 80  # x 30 golden files = 2,400 archives
 
+pytestmark = pytest.mark.slow  # fuzzing at scale, with a sanitizer build of its own
+
 
 def _mutate_module():
     spec = importlib.util.spec_from_file_location("brdfz_native_mutate", os.path.join(NATIVE, "fuzz", "mutate.py"))

@@ -5,8 +5,6 @@ from __future__ import annotations
 import hashlib
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 
@@ -15,14 +13,10 @@ import pytest
 
 from brdfz.archive import Archive, LatentEntry, UnknownEntry, read_archive, write_archive
 from brdfz.archive.lock import library_lock
+from helpers import brdfz, brdfz_process
 
 SHA = hashlib.sha256(b"a model nobody embeds").digest()
 WRITERS, ROUNDS = 8, 3
-
-
-def brdfz_process(*args, cwd):
-    return subprocess.Popen([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], cwd=cwd,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 
 
 def latent(name: str, seed: int) -> LatentEntry:
@@ -51,6 +45,7 @@ class TornReader(threading.Thread):
                 self.torn.append(repr(e))
 
 
+@pytest.mark.slow  # 24 processes
 def test_eight_concurrent_writers_three_rounds_lose_nothing(tmp_path):
     lib = tmp_path / "lib.brdfz"
     # Entries the removers take out, one per (writer, round); the adders bring new ones.
@@ -107,7 +102,7 @@ def test_a_writer_killed_mid_write_leaves_whole_entries_only(tmp_path):
         if caught:
             break
         # Finished before we saw its temp file: undo and try again.
-        subprocess.run([sys.executable, "-m", "brdfz.cli.main", "rm", lib, "victim"], check=True, cwd=tmp_path)
+        assert brdfz("rm", lib, "victim", cwd=tmp_path).returncode == 0
     assert caught, "never caught the writer in the middle of its write"
     assert p.returncode == -signal.SIGKILL
     # The library is the old one or the old one plus the whole new entry, never a mix.
@@ -118,8 +113,7 @@ def test_a_writer_killed_mid_write_leaves_whole_entries_only(tmp_path):
     # The next writer is not blocked by the dead one and clears its temporary file.
     other = one_entry_archive(tmp_path, "next", 3)
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "add", "-f", lib, other, src], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=120)
+    r = brdfz("add", "-f", lib, other, src, cwd=tmp_path, timeout=120)
     assert r.returncode == 0, r.stderr
     assert time.monotonic() - t0 < 60
     assert read_archive(str(lib)).names() == ["keep", "ballast", "victim", "next"] or \
@@ -134,8 +128,7 @@ def test_a_lock_held_too_long_is_a_one_line_error_and_nothing_is_written(tmp_pat
     src = one_entry_archive(tmp_path, "b", 2)
     with library_lock(str(lib)):
         t0 = time.monotonic()
-        r = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "add", "--wait", "0.5", lib, src],
-                           cwd=tmp_path, capture_output=True, text=True, timeout=60)
+        r = brdfz("add", "--wait", "0.5", lib, src, cwd=tmp_path, timeout=60)
         waited = time.monotonic() - t0
     assert r.returncode == 1
     assert r.stderr.count("\n") == 1 and r.stderr.startswith(f"brdfz: error: {lib}: ")

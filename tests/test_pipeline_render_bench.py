@@ -4,27 +4,24 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
+
+from helpers import analytic_files, brdfz as _brdfz, run_main
 
 FAST = ["--no-refine", "--no-correction", "--fraction", "0.01"]
 SMALL = ["--resolution", "16", "--spp", "2"]
 
 
 def brdfz(*args, cwd, cache):
-    env = dict(os.environ, BRDFZ_CACHE=str(cache))
-    return subprocess.run([sys.executable, "-m", "brdfz.cli.main", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=900)
+    """A real process: -j N starts worker processes of its own."""
+    return _brdfz(*args, cwd=cwd, env={"BRDFZ_CACHE": str(cache)})
 
 
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
-    from brdfz.corpus.analytic import materialize_analytic
-
     d = tmp_path_factory.mktemp("render-bench")
-    materialize_analytic(str(d), names=["lambert-terracotta", "ggx-red-plastic"])
+    analytic_files(d, ["lambert-terracotta", "ggx-red-plastic"])
     return d
 
 
@@ -33,8 +30,8 @@ def library(work):
     """Two latent entries, and a copy with an entry between them whose model exists nowhere."""
     from brdfz.archive import Archive, LatentEntry, read_archive, write_archive
 
-    r = brdfz("encode", *FAST, "-q", "-o", "lib.brdfz", "lambert-terracotta.binary", "ggx-red-plastic.binary",
-              cwd=work, cache=work / "cache")
+    r = run_main("encode", *FAST, "-q", "-o", "lib.brdfz", "lambert-terracotta.binary", "ggx-red-plastic.binary",
+                 cwd=work, env={"BRDFZ_CACHE": str(work / "cache")})
     assert r.returncode == 0, r.stderr
     good = read_archive(str(work / "lib.brdfz")).entries
     broken = LatentEntry("broken", good[0].z, b"\x01" * 16, "", None, "float16")
@@ -46,6 +43,7 @@ def _mitsuba():
     pytest.importorskip("mitsuba", reason="needs Mitsuba 3 (pip install 'brdfz[render]')")
 
 
+@pytest.mark.slow
 def test_render_j2_gives_the_images_of_j1(work, library):
     _mitsuba()
     cache = work / "cache"
@@ -66,6 +64,7 @@ def test_render_j2_gives_the_images_of_j1(work, library):
     assert sheet.shape == (16, 2 * 16 + 4, 3) and sheet.max() > 0
 
 
+@pytest.mark.slow
 def test_a_failing_entry_is_named_and_the_others_are_written(work, library):
     _mitsuba()
     r = brdfz("render", "bad.brdfz", *SMALL, "-j", 2, "--json", "-o", "bad-previews", cwd=work, cache=work / "cache")
@@ -84,6 +83,7 @@ def test_a_failing_entry_is_named_and_the_others_are_written(work, library):
 BENCH = ["--methods", "npf", "--resolution", "16", "--lights", "8"]
 
 
+@pytest.mark.slow
 def test_bench_j2_gives_the_numbers_of_j1(work):
     inputs = ["lambert-terracotta.binary", "ggx-red-plastic.binary"]
     reports = {}
@@ -103,11 +103,11 @@ def test_bench_j2_gives_the_numbers_of_j1(work):
     assert reports[1]["notes"] == reports[2]["notes"] and reports[1]["protocol"] == reports[2]["protocol"]
 
 
-def test_bench_stops_on_a_bad_input_with_one_line_for_every_j(work):
+@pytest.mark.parametrize("j", [pytest.param(1, marks=pytest.mark.slow), 2])
+def test_bench_stops_on_a_bad_input_with_one_line_for_every_j(work, j):
     (work / "trunc.binary").write_bytes((work / "ggx-red-plastic.binary").read_bytes()[:5000])
-    for j in (1, 2):
-        r = brdfz("bench", "lambert-terracotta.binary", "trunc.binary", *BENCH, "-j", j, "-q", cwd=work,
-                  cache=work / "cache")
-        assert r.returncode == 1 and "Traceback" not in r.stderr
-        assert r.stderr.startswith("brdfz: error: trunc.binary: truncated MERL file")
-        assert len(r.stderr.strip().splitlines()) == 1
+    r = brdfz("bench", "lambert-terracotta.binary", "trunc.binary", *BENCH, "-j", j, "-q", cwd=work,
+              cache=work / "cache")
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert r.stderr.startswith("brdfz: error: trunc.binary: truncated MERL file")
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -1,4 +1,7 @@
-"""Latent refinement and latent+ corrections (brdfz.runtime.refine), judged by renders (brdfz.runtime.guard)."""
+"""Latent refinement and latent+ corrections (brdfz.runtime.refine), judged by renders (brdfz.runtime.guard).
+
+The fast tier checks the solver, the correction and the settings (the default encode of
+test_codec_cli.py refines too); the refinements at full settings run with --full."""
 
 import numpy as np
 import pytest
@@ -9,7 +12,7 @@ from brdfz.runtime.guard import CHECK, FIT, GenericRenders, reference_at_bins
 from brdfz.runtime.model import NPRuntime
 from brdfz.runtime.refine import PointDecoder, RefineSettings, fit_correction, lm, refine_mapped, refine_render
 
-from conftest import cached_analytic_table
+from helpers import cached_analytic_table
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +37,7 @@ def test_lm_solves_a_small_least_squares_problem():
     assert all(h2 < h1 for h1, h2 in zip(hist, hist[1:]))
 
 
+@pytest.mark.slow
 def test_render_refinement_lowers_the_fit_render_error(runtime, problem):
     obs, mu, logvar, fit, dec = problem
     z, hist = refine_render(fit, dec, mu, logvar)
@@ -54,6 +58,7 @@ def test_correction_lowers_the_fit_render_error_without_decoder_calls(runtime, p
     assert fit.score(dec.fr(y, v)) > fit.score(dec.fr(y))
 
 
+@pytest.mark.slow
 def test_the_stored_candidate_is_never_worse_than_the_encoder_under_check(runtime, problem):
     obs, mu, logvar, _, _ = problem
     secs = {}
@@ -66,6 +71,7 @@ def test_the_stored_candidate_is_never_worse_than_the_encoder_under_check(runtim
     assert {"refine", "check"} <= set(secs)
 
 
+@pytest.mark.slow
 def test_encoding_is_deterministic_and_records_its_choice(runtime):
     obs = cached_analytic_table("lambert-white").to_observations()
     a = encode_observations(obs, runtime, EncodeSettings(correction=True))
@@ -75,6 +81,7 @@ def test_encoding_is_deterministic_and_records_its_choice(runtime):
     assert (a.entry.correction is not None) == a.choice.endswith("+correction")
 
 
+@pytest.mark.slow
 def test_no_refine_no_correction_stores_the_encoders_latent(runtime):
     obs = cached_analytic_table("lambert-white").to_observations()
     res = encode_observations(obs, runtime, EncodeSettings(refine=False, correction=False))
@@ -88,6 +95,7 @@ def test_no_refine_no_correction_stores_the_encoders_latent(runtime):
     assert set(res.candidates) == {"encoder", "encoder+correction"}
 
 
+@pytest.mark.slow
 def test_mapped_refinement_lowers_the_mapped_error(runtime):
     obs = cached_analytic_table("ggx-red-plastic").to_observations()
     x, y = runtime.encoder_inputs(obs)

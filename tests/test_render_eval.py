@@ -9,7 +9,7 @@ from brdfz.geometry import rusinkiewicz_to_dirs
 from brdfz.render import CosineSampler, TableBrdf, TabulatedSampler, open_brdf
 from brdfz.render.sampler import LUMINANCE, SamplerSettings
 
-from conftest import cached_analytic_table
+from helpers import cached_analytic_table
 
 
 def _hemisphere(rng, n):
@@ -101,7 +101,8 @@ def _pdf_integral(sampler, theta_i, n=800):
     return float(np.sum(np.where(dot > 0, p * 4 * dot * d_omega_h, 0.0)))
 
 
-@pytest.mark.parametrize("name", ["lambert-white", "ggx-blue-gloss", "ggx-gold"])
+@pytest.mark.parametrize("name", [pytest.param("lambert-white", marks=pytest.mark.slow), "ggx-blue-gloss",
+                                  pytest.param("ggx-gold", marks=pytest.mark.slow)])
 def test_tabulated_pdf_integrates_to_one_and_matches_sample(name):
     brdf = TableBrdf(cached_analytic_table(name))
     s = TabulatedSampler(brdf, SamplerSettings(n_theta_i=8))
@@ -117,6 +118,7 @@ def test_tabulated_pdf_integrates_to_one_and_matches_sample(name):
     assert np.all(wo[ok, 2] > 0)
 
 
+@pytest.mark.slow
 def test_tabulated_sampling_is_unbiased_and_beats_cosine_on_a_glossy_table():
     brdf = TableBrdf(cached_analytic_table("ggx-blue-gloss"))
     tab, cos = TabulatedSampler(brdf), CosineSampler()

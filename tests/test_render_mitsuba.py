@@ -1,7 +1,10 @@
 """The brdfz BSDF in Mitsuba 3: agreement with the numpy reference, chi-square, orientation, CLI.
 
 Needs Mitsuba 3 (``pip install 'brdfz[render]'``; CI installs it). The llvm_ad_rgb tests also need
-LLVM >= 16 (CI installs Debian's libllvm19); without it they skip with the reason.
+LLVM >= 16 (CI installs Debian's libllvm19); without it they skip with the reason. The fast tier
+checks the plugin on a table and a mainnet entry, one chi-square test each way, the orientation
+and the CLI's errors; --full adds the latent entry, every material, the scalar variant, previews,
+the render cache and the bench with Mitsuba as its renderer.
 """
 
 import os
@@ -11,12 +14,7 @@ import pytest
 
 pytest.importorskip("mitsuba", reason="needs Mitsuba 3 (pip install 'brdfz[render]')")
 
-from click.testing import CliRunner  # noqa: E402
-
-from brdfz.cli.main import cli  # noqa: E402
-from brdfz.formats.merl import write_merl  # noqa: E402
-
-from conftest import REPO, cached_analytic_table  # noqa: E402
+from helpers import REPO, analytic_files, cli, need_shared, run_main  # noqa: E402
 
 import brdfz.mitsuba as bm  # noqa: E402
 
@@ -37,19 +35,19 @@ def _llvm():
     return mi
 
 
-def _run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args], catch_exceptions=False)
+_run = cli
+
+# What the plugin reads is an entry, whatever its fit: the library's entries are encoded with few
+# settings (a mainnet: the hyperNet's network, no fine-tuning; a latent: the encoder's own).
+FAST_MAINNET = ["--no-refine", "--finetune-steps", "0"]
+FAST_LATENT = ["--no-refine", "--no-correction"]
 
 
 @pytest.fixture(scope="module")
 def tables(tmp_path_factory):
     d = tmp_path_factory.mktemp("tables")
-    out = {}
-    for name in ("lambert-terracotta", "ggx-red-plastic", "ggx-gold"):
-        p = d / f"{name}.binary"
-        write_merl(cached_analytic_table(name), str(p))
-        out[name] = str(p)
-    return out
+    names = ("lambert-terracotta", "ggx-red-plastic", "ggx-gold")
+    return {name: str(p) for name, p in zip(names, analytic_files(d, names))}
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +55,9 @@ def library(tables, tmp_path_factory):
     """A library with a mainnet and a latent entry, made with the CLI (the real encoder)."""
     d = tmp_path_factory.mktemp("lib")
     parts = []
-    for name, mode in (("ggx-red-plastic", "mainnet"), ("lambert-terracotta", "latent")):
+    for name, mode, fast in (("ggx-red-plastic", "mainnet", FAST_MAINNET), ("lambert-terracotta", "latent", FAST_LATENT)):
         out = d / f"{name}-{mode}.brdfz"
-        args = ["encode", "--mode", mode, tables[name], "-o", out]
-        r = CliRunner().invoke(cli, [str(a) for a in args])
+        r = _run("encode", "--mode", mode, *fast, tables[name], "-o", out, catch_exceptions=True)
         assert r.exit_code == 0, r.output
         parts.append(out)
     lib = d / "lib.brdfz"
@@ -90,7 +87,7 @@ def _plugin_arrays(mi, bsdf, wi, wo, u1, u2):
             np.array(bs.pdf), np.array(weight).T)
 
 
-@pytest.mark.parametrize("source", ["table", "mainnet", "latent"])
+@pytest.mark.parametrize("source", ["table", "mainnet", pytest.param("latent", marks=pytest.mark.slow)])
 def test_llvm_plugin_matches_the_numpy_reference(source, tables, library):
     mi = _llvm()
     from brdfz.mitsuba import plugin
@@ -122,7 +119,8 @@ def test_llvm_plugin_matches_the_numpy_reference(source, tables, library):
     np.testing.assert_allclose(weight[ok], si_value / si_pdf[:, None], rtol=1e-3, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", ["lambert-terracotta", "ggx-red-plastic", "ggx-gold"])
+@pytest.mark.parametrize("name", [pytest.param("lambert-terracotta", marks=pytest.mark.slow), "ggx-red-plastic",
+                                  pytest.param("ggx-gold", marks=pytest.mark.slow)])
 def test_chi2_of_the_tabulated_sampler(name, tables):
     """Mitsuba's own chi-square test of sample() against pdf(): diffuse, glossy, metallic, up to 80 deg.
 
@@ -170,6 +168,7 @@ def test_mirror_sphere_matches_the_benchs_orientation():
         assert psnr(ref, flipped, inner) < good - 3
 
 
+@pytest.mark.slow
 def test_scalar_variant_agrees_with_llvm(tables):
     from brdfz.mitsuba.scene import render_scene, sphere_mask, sphere_scene
     from brdfz.bench.envmap import default_envmap
@@ -188,6 +187,7 @@ def test_scalar_variant_agrees_with_llvm(tables):
     assert psnr(llvm, scalar, m) > floor - 3
 
 
+@pytest.mark.slow
 def test_render_cli_writes_previews(library, tmp_path):
     _llvm()
     sheet = tmp_path / "sheet.png"
@@ -212,20 +212,17 @@ def test_render_cli_writes_previews(library, tmp_path):
 
 
 def test_render_cli_errors_are_one_line(library, tmp_path):
-    import subprocess
-    import sys
-
     out = tmp_path / "x.png"
     out.write_bytes(b"keep")
     for target, args, needle in ((tmp_path / "y.png", ["--entry", "nope"], "nope"), (out, ["--entry", "ggx-red-plastic"], "already exists")):
-        p = subprocess.run([sys.executable, "-m", "brdfz.cli.main", "render", library, "-o", str(target), *args,
-                            "--resolution", "8", "--spp", "1"], capture_output=True, text=True)
+        p = run_main("render", library, "-o", target, *args, "--resolution", 8, "--spp", 1)
         assert p.returncode == 1
         lines = p.stderr.strip().splitlines()
         assert len(lines) == 1 and needle in lines[0] and "Traceback" not in p.stderr
     assert out.read_bytes() == b"keep" and not (tmp_path / "y.png").exists()
 
 
+@pytest.mark.slow
 def test_latent_tables_are_cached_by_content(library, tmp_path, monkeypatch):
     import copy
 
@@ -252,11 +249,10 @@ def test_latent_tables_are_cached_by_content(library, tmp_path, monkeypatch):
     assert np.array_equal(brdf_from_entry(e, arc).padded, first.padded)  # decoded again, not read
 
 
+@pytest.mark.slow
 def test_bench_with_mitsuba_as_the_renderer(tmp_path):
     """RGL input: Mitsuba's own measured plugin is the reference; a noise-floor row comes with it."""
     import json
-
-    from conftest import need_shared
 
     _llvm()
     rgl = need_shared("data", "rgl", "cardboard_rgb.bsdf")
@@ -296,8 +292,6 @@ def test_bench_with_mitsuba_renders_brdfz_entries_through_the_plugin(tmp_path):
 def test_the_firefly_entry_renders_fireflies_on_the_silhouette():
     """The path-traced scene reaches the grazing angles where the regression entry invents energy
     (the guard of brdfz.runtime.plausible rejects it before it is stored)."""
-    from conftest import need_shared
-
     _llvm()
     from brdfz.bench.envmap import default_envmap
     from brdfz.mitsuba.scene import pathtraced_mask, pathtraced_scene, render_scene

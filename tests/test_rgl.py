@@ -21,9 +21,8 @@ from brdfz.errors import BrdfzError, FormatError, UnsupportedError
 from brdfz.formats import load_observations
 from brdfz.formats.rgl import RglBsdf, parse_tensor_file, read_rgl
 from brdfz.geometry import cos_terms, dirs_to_rusinkiewicz, rusinkiewicz_to_dirs
+from helpers import SHARED
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHARED = os.environ.get("BRDFZ_SHARED") or os.path.join(REPO, "..", "shared")
 RGL_DIR = os.path.join(SHARED, "data", "rgl")
 RGL_FILES = sorted(glob.glob(os.path.join(RGL_DIR, "*.bsdf")))
 REFERENCE_NPZ = os.path.join(SHARED, "data", "npbrdf", "npbrdf_reference.npz")
@@ -418,6 +417,7 @@ def test_reciprocity(materials):
     assert np.median(med) < 0.05
 
 
+@pytest.mark.slow  # 19 materials through the reference model
 @needs_rgl
 @pytest.mark.skipif(not os.path.isfile(REFERENCE_NPZ), reason=f"reference model not found at {REFERENCE_NPZ}")
 def test_cross_check_with_reference_model(materials):

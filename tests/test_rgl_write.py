@@ -220,7 +220,7 @@ def test_cli_all_entries(tmp_path):
 
 
 @pytest.mark.parametrize("args, code, message", [
-    (["--format", "nope"], 2, "Invalid value for '--format'"),
+    (["--format", "nope"], 1, "unknown output format 'nope'"),
     (["--format", "npy", "--spectral"], 2, "are for --format bsdf"),
     (["--format", "binary", "--bsdf-resolution", "8"], 2, "are for --format bsdf"),
     (["--format", "bsdf", "--bsdf-resolution", "8x1"], 2, "Invalid value for --bsdf-resolution"),
@@ -229,7 +229,7 @@ def test_cli_all_entries(tmp_path):
 def test_cli_errors(tmp_path, args, code, message):
     arch = _mainnet_archive(tmp_path / "m.brdfz")
     r = _run("decode", arch, *args, "-o", tmp_path / "x.bsdf")
-    assert r.exit_code == code and message in r.output, r.output
+    assert r.exit_code == code and message in (r.output + str(r.exception or "")), r.output
     assert not (tmp_path / "x.bsdf").exists()
 
 

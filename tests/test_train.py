@@ -1,4 +1,7 @@
-"""Training: loss goes down, resume is exact, torchrun/DDP matches a single process, ONNX export."""
+"""Training: loss goes down, resume is exact, torchrun/DDP matches a single process, ONNX export.
+
+The fast tier trains for a few steps (resume, export); --full adds the longer runs, bf16, the CLI
+and torchrun."""
 
 import os
 import socket
@@ -13,16 +16,15 @@ torch = pytest.importorskip("torch", reason="training tests need the [train] ext
 from brdfz.model.data import list_inputs, load_material  # noqa: E402
 from brdfz.model.np import NeuralProcess, NPConfig  # noqa: E402
 from brdfz.model.train import TrainConfig, load_checkpoint, model_from_checkpoint, train  # noqa: E402
+from helpers import analytic_files  # noqa: E402
 
 TINY = NPConfig(enc_widths=(32, 32, 16), agg_widths=(16,), dec_widths=(48, 48))
 
 
 @pytest.fixture(scope="module")
 def corpus_dir(tmp_path_factory):
-    from brdfz.corpus.analytic import materialize_analytic
-
     d = tmp_path_factory.mktemp("corpus")
-    materialize_analytic(str(d), names=["lambert-terracotta", "ggx-red-plastic", "ggx-gold", "beckmann-copper"])
+    analytic_files(d, ["lambert-terracotta", "ggx-red-plastic", "ggx-gold", "beckmann-copper"])
     (d / "notes.txt").write_text("stray files in data folders are ignored")
     return d
 
@@ -48,6 +50,7 @@ def test_list_inputs_ignores_stray_files(corpus_dir):
     assert len(files) == 4 and all(f.endswith(".binary") for f in files)
 
 
+@pytest.mark.slow
 def test_training_reduces_the_error(materials, tmp_path):
     train(cfg(steps=80), None, str(tmp_path), materials=materials, log=lambda s: None)
     hist = load_checkpoint(str(tmp_path / "checkpoint.pt"))["history"]
@@ -55,6 +58,7 @@ def test_training_reduces_the_error(materials, tmp_path):
     assert all(h["points_per_s"] > 0 for h in hist)
 
 
+@pytest.mark.slow
 def test_bf16_autocast_step_runs(materials, tmp_path):
     train(cfg(steps=10, precision="bf16"), None, str(tmp_path), materials=materials, log=lambda s: None)
     assert np.isfinite(load_checkpoint(str(tmp_path / "checkpoint.pt"))["history"][-1]["loss"])
@@ -133,6 +137,7 @@ def test_model_folder_round_trips_to_the_same_weights(materials, tmp_path):
     assert again["decoder_sha256"] == first["decoder_sha256"]  # same identity, byte for byte
 
 
+@pytest.mark.slow
 def test_cli_init_from_an_exported_model_starts_from_its_weights(corpus_dir, tmp_path):
     pytest.importorskip("onnx", reason="export needs the onnx package ([train] extra)")
     from click.testing import CliRunner
@@ -161,6 +166,7 @@ def test_cli_init_from_an_exported_model_starts_from_its_weights(corpus_dir, tmp
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_adapting_the_released_model_keeps_its_conventions(corpus_dir, tmp_path):
     """train --init-from the shipped released model, export: same conventions, a working full-grid encoder."""
     pytest.importorskip("onnx", reason="export needs the onnx package ([train] extra)")

@@ -88,6 +88,10 @@ def encode(inputs, output, mode, refine, iterations, refine_objective, correctio
            latent_dtype, metadata_mode, level, max_bytes, target_psnr):
     """Encode MERL .binary / RGL .bsdf / MDL .mbsdf files ('-' = stdin) into .brdfz archives.
 
+    Also sample lists (.csv / .npz / .json: f_r measured at a list of directions, e.g. at the
+    directions `brdfz plan N` gives): encoded by a fit of the latent under the model's prior
+    (docs/samples.md).
+
     A failing input is reported (its name and the reason) and the others are still encoded and
     written; the exit status is then 1. Entries keep the order of INPUTS for any -j.
     """

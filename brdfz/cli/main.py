@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "brdfz.cli.convert_cmd",
     "brdfz.cli.export_cmd",
     "brdfz.cli.native_cmd",
+    "brdfz.cli.plan_cmd",
 )
 
 
