@@ -56,7 +56,7 @@ DEV_NBRDF = ("aluminium", "blue-rubber", "gold-metallic-paint3", "pink-plastic",
 DEV_RGL = ("cardboard_rgb", "chm_light_blue_rgb")
 PCA_K = (5, 10, 20)
 K_PLAN = 20
-PCA_CANDIDATES = 8000
+PCA_CANDIDATES = 4000
 KMAX = 20
 
 
@@ -135,7 +135,8 @@ def fit_pca(cols, keep_cols, kmax=KMAX, chunk=1 << 16):
 
     def mapped(s):
         blk = np.asarray(cols[s:s + chunk][:, keep_cols], np.float32)
-        blk = np.where(np.isfinite(blk), blk, np.nanmedian(blk, axis=1, keepdims=True))
+        if not np.isfinite(blk).all():
+            blk = np.where(np.isfinite(blk), blk, np.nanmedian(blk, axis=1, keepdims=True))
         med = np.clip(np.median(blk, axis=1), 0, None)
         blk = np.log((np.clip(blk, 0, None) + OFFSET) / (med[:, None] + OFFSET))
         mu = blk.mean(axis=1, dtype=np.float64).astype(np.float32)
@@ -159,7 +160,8 @@ def fit_pca(cols, keep_cols, kmax=KMAX, chunk=1 << 16):
 def nielsen_bins(basis, n_max: int, candidates: np.ndarray, k: int = K_PLAN) -> np.ndarray:
     """Positions (into the valid bins) of n_max MERL bins chosen by the conditioning of Q_k on them:
     the first k by QR with column pivoting of Q_k^T (a greedy volume maximization), then greedily
-    the candidate that keeps cond(Q_S^T Q_S) lowest (several at a time past 50 rows)."""
+    the candidate that keeps cond(Q_S^T Q_S) lowest (10 at a time past 50 rows, 50 past 400), among
+    PCA_CANDIDATES bins."""
     from numpy.linalg import eigvalsh
 
     q = basis.components[:k, candidates].T.astype(np.float64)  # (C, k)
@@ -176,7 +178,7 @@ def nielsen_bins(basis, n_max: int, candidates: np.ndarray, k: int = K_PLAN) -> 
     avail = np.ones(q.shape[0], bool)
     avail[chosen] = False
     while len(chosen) < n_max:
-        step = 1 if len(chosen) < 50 else (5 if len(chosen) < 400 else 20)
+        step = 1 if len(chosen) < 50 else (10 if len(chosen) < 400 else 50)
         step = min(step, n_max - len(chosen))
         idx = np.flatnonzero(avail)
         cand = q[idx]
@@ -272,7 +274,11 @@ def main():
     ap.add_argument("--resolution", type=int, default=BenchOptions.resolution)
     ap.add_argument("--lights", type=int, default=BenchOptions.n_lights)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--merge", nargs="+", default=None, metavar="JSON",
+                    help="combine the rows of earlier runs (e.g. a --no-pca and a --pca-only run) into --out")
     args = ap.parse_args()
+    if args.merge:
+        return merge(args.merge, args.out)
     counts = [int(c) for c in args.counts.split(",")]
     from brdfz.bench.paths import shared_path
     from brdfz.corpus.nbrdf import NbrdfFits
@@ -369,6 +375,19 @@ def main():
         with open(args.out, "w") as f:
             f.write(text + "\n")
     print(json.dumps(summary, indent=1))
+
+
+def merge(paths, out_path):
+    runs = [json.load(open(p)) for p in paths]
+    rows = [r for run in runs for r in run["rows"]]
+    env_names = runs[0]["protocol"]["envmaps"]
+    out = dict(runs[0], rows=rows, summary=summarize(rows, env_names),
+               command=" && ".join(run["command"] for run in runs),
+               seconds=round(sum(run["seconds"] for run in runs), 1), merged_from=len(runs))
+    if out_path:
+        with open(out_path, "w") as f:
+            f.write(json.dumps(out, indent=1) + "\n")
+    print(json.dumps(out["summary"], indent=1))
 
 
 def summarize(rows, env_names):

@@ -51,6 +51,7 @@ def test_npf_fit_is_deterministic(red_plastic):
     assert np.array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_pca_improves_with_k_on_a_held_out_material(scene, red_plastic):
     train = ["lambert-terracotta", "ggx-blue-gloss", "ggx-gold", "beckmann-gray-rough", "ggx-aluminium-brushed"]
     basis = pca.fit_basis([_table(n) for n in train])
@@ -70,6 +71,7 @@ def test_pca_improves_with_k_on_a_held_out_material(scene, red_plastic):
     assert sum(b < a - 1.0 for a, b in zip(values, values[1:])) == 0, values
 
 
+@pytest.mark.slow
 def test_pca_method_storage_and_leave_one_out(monkeypatch, tmp_path):
     monkeypatch.setenv("BRDFZ_CACHE", str(tmp_path))
     ctx = BenchContext(pca_k=(1, 3), options={"pca_train": "analytic"})

@@ -46,16 +46,33 @@ def log_rmse(a, b, weighted: bool = False):
     return float(np.sqrt(np.sum(w * se) / np.sum(w)))
 
 
+FAST = ["--no-refine", "--no-correction", "--fraction", "0.01"]  # for what does not depend on the fit
+
+
 @pytest.fixture(scope="module")
 def encoded(work):
+    """``brdfz encode FILE`` at its defaults."""
     src = work / "ggx-red-plastic.binary"
     r = brdfz("encode", src, "--json")
     assert r.returncode == 0, r.stderr.decode()
     return work / "ggx-red-plastic.brdfz"
 
 
-def test_encode_keeps_input_and_writes_a_small_archive(work, encoded):
-    assert (work / "ggx-red-plastic.binary").exists()
+@pytest.fixture(scope="module", params=["fast", pytest.param("defaults", marks=pytest.mark.slow)])
+def any_encoded(request, tmp_path_factory):
+    """``brdfz encode FILE``, with few settings (in a folder of its own) and at its defaults."""
+    if request.param == "defaults":
+        return request.getfixturevalue("encoded")
+    d = tmp_path_factory.mktemp("codec-fast")
+    src = analytic_files(d, ["ggx-red-plastic"])[0]
+    r = brdfz("encode", src, *FAST, "--json")
+    assert r.returncode == 0, r.stderr.decode()
+    return d / "ggx-red-plastic.brdfz"
+
+
+def test_encode_keeps_input_and_writes_a_small_archive(any_encoded):
+    encoded = any_encoded
+    assert encoded.with_suffix(".binary").exists()
     assert 60 < encoded.stat().st_size < 400
     r = run("info", encoded, "--json")
     assert r.exit_code == 0 and '"latent"' in r.output
@@ -91,9 +108,8 @@ def test_encoding_is_deterministic(work, encoded, tmp_path):
     assert again.read_bytes() == encoded.read_bytes()
 
 
-@pytest.mark.parametrize("settings", [["--no-refine", "--no-correction"], pytest.param([], marks=pytest.mark.slow)],
-                         ids=["fast", "defaults"])
-def test_stdin_to_stdout(work, encoded, settings, tmp_path):
+@pytest.mark.parametrize("settings", [FAST, pytest.param([], marks=pytest.mark.slow)], ids=["fast", "defaults"])
+def test_stdin_to_stdout(work, settings, tmp_path, request):
     data = (work / "ggx-red-plastic.binary").read_bytes()
     r = brdfz("encode", "-", "--name", "ggx-red-plastic", *settings, input=data)
     assert r.returncode == 0, r.stderr.decode()
@@ -104,14 +120,15 @@ def test_stdin_to_stdout(work, encoded, settings, tmp_path):
         same = tmp_path / "same.brdfz"
         assert main("encode", work / "ggx-red-plastic.binary", *settings, "-o", same).returncode == 0
     else:
-        same = encoded
+        same = request.getfixturevalue("encoded")
     from_file = read_archive(str(same)).entries[0]
     assert piped.name == from_file.name and np.array_equal(piped.z, from_file.z)
 
 
-def test_never_overwrites_without_force(work, encoded):
+def test_never_overwrites_without_force(any_encoded):
+    encoded = any_encoded
     before = encoded.read_bytes()
-    r = brdfz("encode", work / "ggx-red-plastic.binary")
+    r = brdfz("encode", encoded.with_suffix(".binary"))
     assert r.returncode == 1
     assert b"already exists" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert encoded.read_bytes() == before

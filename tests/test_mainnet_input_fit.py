@@ -108,6 +108,7 @@ def test_an_rgl_file_also_tries_the_fit_to_its_samples(monkeypatch, runtime, rgl
     assert any(same(layers, L) for v, L in cands if v == best)
 
 
+@pytest.mark.slow
 def test_other_topologies_start_from_the_resized_hypernet(runtime, analytic_obs):
     z, _ = runtime.encode(analytic_obs, seed=0)
     widths = (4, 32, 64, 64, 32, 3)

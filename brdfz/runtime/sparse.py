@@ -48,7 +48,8 @@ EPS = 0.01  # 1/sr: T(f) = log(EPS + f)
 SIGMA = 0.1  # one standard deviation of a sample's T error (about 10% relative)
 N_STARTS = 512  # quasi-random prior draws screened
 SCREEN_POINTS = 64  # samples the starts are screened on
-FIT_POINTS = 1024  # samples the first Levenberg-Marquardt rounds use (all of them in the last)
+FIT_POINTS = 1024  # samples the first Levenberg-Marquardt rounds use
+FINAL_POINTS = 2048  # samples the final rounds use (spread evenly over the list; all when fewer)
 TOP = 6  # starts refined briefly (FIRST_ITERATIONS each)
 FIRST_ITERATIONS = 6
 FINAL = 2  # of those, refined to convergence (FINAL_ITERATIONS)
@@ -228,12 +229,14 @@ def fit_sparse_latent(runtime, obs, mu=None, prior: LatentPrior | None = None, s
         u, _ = lm(first[form], starts[k], np.zeros(d), np.ones(d), sigma_first, FIRST_ITERATIONS, STEP)
         stage.append((energy_of(first[form](u), u, n / fit_idx.size), int(i), u))
     stage.sort(key=lambda s: (s[0], s[1]))
-    full = {form: residual_at(np.arange(n), form) for form in forms}
+    final_idx = _spread(n, FINAL_POINTS)
+    full = {form: residual_at(final_idx, form) for form in forms}
+    sigma_final = SIGMA * np.sqrt(final_idx.size / n)
     best = None
     for _, i, u0 in stage[:FINAL]:
         form, k = pairs[i]
-        u, _ = lm(full[form], u0, np.zeros(d), np.ones(d), SIGMA, FINAL_ITERATIONS, STEP)
-        e = energy_of(full[form](u), u)
+        u, _ = lm(full[form], u0, np.zeros(d), np.ones(d), sigma_final, FINAL_ITERATIONS, STEP)
+        e = energy_of(full[form](u), u, n / final_idx.size)
         if best is None or e < best[0]:
             best = (e, form, k, u)
     energy, form, start, u = best
