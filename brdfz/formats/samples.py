@@ -9,8 +9,8 @@ and the value as linear RGB f_r in 1/sr: ``r, g, b``. Column names are case-inse
 columns are ignored. ``brdfz plan`` writes these files without ``r, g, b``: a measured file is the
 plan with those three columns added.
 
-- CSV: a header line, then one row per line, comma-separated; blank lines and lines starting
-  with ``#`` are skipped.
+- CSV: a header line, then one row per line, comma-separated (double quotes as in RFC 4180);
+  blank lines and lines starting with ``#`` are skipped.
 - NPZ: one 1-D array per column (the same names), or ``wi``/``wo``/``rgb`` arrays of shape (N, 3).
 - JSON: a list of objects ``{"theta_i": 30, ..., "r": 0.1, ...}``, or ``{"samples": [...]}``.
 
@@ -23,6 +23,7 @@ pi, which covers swapped directions and rotations about the normal), or no rows 
 
 from __future__ import annotations
 
+import csv
 import io
 import json
 import os
@@ -99,11 +100,18 @@ def _read_csv(path: str, data: bytes) -> _Table:
     except UnicodeDecodeError as e:
         raise FormatError(f"not a text file (byte {e.start} is not UTF-8); expected a CSV sample list", path) from None
     header, header_line, rows, lines = None, 0, [], []
-    for lineno, line in enumerate(io.StringIO(text), 1):
-        s = line.strip()
-        if not s or s.startswith("#"):
+    reader = csv.reader(io.StringIO(text))
+    while True:
+        try:
+            record = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as e:
+            raise FormatError(f"line {reader.line_num}: {e}", path) from None
+        lineno = reader.line_num
+        fields = [f.strip() for f in record]
+        if not any(fields) or fields[0].startswith("#"):
             continue
-        fields = [f.strip() for f in s.split(",")]
         if header is None:
             header, header_line = [f.lower() for f in fields], lineno
             seen = set()
@@ -314,9 +322,9 @@ def read_samples(path: str, data: bytes | None = None) -> Observations:
         except OSError as e:
             raise FormatError(f"cannot read: {e.strerror or e}", path) from None
     low = path.lower()
-    if low.endswith(".npz") or data.startswith(b"PK\x03\x04"):
+    if low.endswith(".npz") or (not low.endswith(EXTENSIONS) and data.startswith(b"PK\x03\x04")):
         table = _read_npz(path, data)
-    elif low.endswith(".json") or data.lstrip()[:1] in (b"[", b"{"):
+    elif low.endswith(".json") or (not low.endswith(EXTENSIONS) and data.lstrip()[:1] in (b"[", b"{")):
         table = _read_json(path, data)
     else:
         table = _read_csv(path, data)
