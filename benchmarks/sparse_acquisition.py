@@ -271,6 +271,8 @@ def main():
     ap.add_argument("--no-pca", action="store_true")
     ap.add_argument("--pca-only", action="store_true", help="only the Nielsen peer (to merge with a --no-pca run)")
     ap.add_argument("--loo", action="store_true", help="also plans/priors learned without the material")
+    ap.add_argument("--no-shipped", action="store_true",
+                    help="skip the shipped plan (learned with every training material) when --loo is given")
     ap.add_argument("--resolution", type=int, default=BenchOptions.resolution)
     ap.add_argument("--lights", type=int, default=BenchOptions.n_lights)
     ap.add_argument("--out", default=None)
@@ -334,9 +336,10 @@ def main():
             _, table, enc_s = encode_decode(full_src, name=name)
             record("full", "all", table, enc_s)
         for n in ([] if args.pca_only else counts):
-            cols_, rows = plan_rows(n, rt)
-            e, table, enc_s = encode_decode(measured_csv(rows, sampler), filename=f"{name}-plan{n}.csv", name=name)
-            record("planned", n, table, enc_s, kept=e.encoding.get("kept"))
+            if not (args.no_shipped and loo is not None):
+                cols_, rows = plan_rows(n, rt)
+                e, table, enc_s = encode_decode(measured_csv(rows, sampler), filename=f"{name}-plan{n}.csv", name=name)
+                record("planned", n, table, enc_s)
             if loo is not None:
                 loo_rt = NPRuntime(loo)
                 e, table, enc_s = encode_decode(measured_csv(plan_rows(n, loo_rt)[1], sampler),
@@ -360,6 +363,12 @@ def main():
                     if k <= n:
                         record(f"nielsen-pca-k{k}", n, pca_reconstruct(basis, pos, vals, k, name))
         log(f"  {name}: {time.perf_counter() - t_mat:.0f} s")
+        save(args, mats, counts, env_names, rows_out, t_all, final=False)
+    save(args, mats, counts, env_names, rows_out, t_all, final=True)
+
+
+def save(args, mats, counts, env_names, rows_out, t_all, final):
+    """Write --out (after every material, so that a stopped run keeps what it measured)."""
     summary = summarize(rows_out, env_names)
     out = {"date": datetime.date.today().isoformat(), "machine": machine_info(),
            "command": "python benchmarks/sparse_acquisition.py " + " ".join(sys.argv[1:]),
@@ -368,13 +377,15 @@ def main():
                         "psnr": "linear HDR, sphere pixels, peak = max of the reference image",
                         "random": "uniform in solid angle over both hemispheres, polar angles <= 80 deg, "
                                   "seed = --seed + N"},
-           "materials": mats, "counts": counts, "rows": rows_out, "summary": summary,
-           "seconds": round(time.perf_counter() - t_all, 1)}
+           "materials": mats, "done": sorted({r["material"] for r in rows_out}), "counts": counts,
+           "rows": rows_out, "summary": summary, "seconds": round(time.perf_counter() - t_all, 1)}
     text = json.dumps(out, indent=1)
     if args.out:
-        with open(args.out, "w") as f:
+        with open(args.out + ".tmp", "w") as f:
             f.write(text + "\n")
-    print(json.dumps(summary, indent=1))
+        os.replace(args.out + ".tmp", args.out)
+    if final:
+        print(json.dumps(summary, indent=1))
 
 
 def merge(paths, out_path):

@@ -47,12 +47,14 @@ SPARSE_MAX_OBSERVATIONS = 4096
 EPS = 0.01  # 1/sr: T(f) = log(EPS + f)
 SIGMA = 0.1  # one standard deviation of a sample's T error (about 10% relative)
 N_STARTS = 512  # quasi-random prior draws screened
-SCREEN_POINTS = 64  # samples the starts are screened on
+SCREEN_POINTS = 128  # samples the starts are screened on
+SCREEN_TOP = 16  # starts per form fitted on the screening samples (SCREEN_ITERATIONS each)
+SCREEN_ITERATIONS = 8
 FIT_POINTS = 1024  # samples the first Levenberg-Marquardt rounds use
 FINAL_POINTS = 2048  # samples the final rounds use (spread evenly over the list; all when fewer)
-TOP = 6  # starts refined briefly (FIRST_ITERATIONS each)
+TOP = 8  # starts refined briefly (FIRST_ITERATIONS each)
 FIRST_ITERATIONS = 6
-FINAL = 2  # of those, refined to convergence (FINAL_ITERATIONS)
+FINAL = 3  # of those, refined to convergence (FINAL_ITERATIONS)
 FINAL_ITERATIONS = 25
 STEP = 1e-3  # finite-difference step in whitened latent units
 
@@ -210,6 +212,9 @@ def fit_sparse_latent(runtime, obs, mu=None, prior: LatentPrior | None = None, s
     if mu is None:
         mu, _ = runtime.encode(obs)
     starts = {"prior-mean": np.zeros(d), "encoder": prior.u(mu)}
+    if True in forms:  # the encoder fed the samples in the EPFL form, as it learned RGL files
+        mu_mc, _ = runtime.encode_points(x, runtime.conventions.map_values(f * mc))
+        starts["encoder-mean-cos"] = prior.u(mu_mc)
     for i, u in enumerate(halton_normal(N_STARTS, d)):
         starts[f"halton-{i}"] = u
     # (form, start) pairs, screened on up to SCREEN_POINTS samples
@@ -218,15 +223,27 @@ def fit_sparse_latent(runtime, obs, mu=None, prior: LatentPrior | None = None, s
     screen = {form: residual_at(sel, form) for form in forms}
     scale = n / sel.size
     energies = [energy_of(screen[form](starts[k]), starts[k], scale) for form, k in pairs]
-    order = np.argsort(np.asarray(energies), kind="stable")[:TOP]
     fit_idx = _spread(n, FIT_POINTS)
     first = {form: residual_at(fit_idx, form) for form in forms}
+    # Continuation: the best starts of each form are first fitted to the screening samples alone,
+    # whose energy is smoother than that of hundreds of samples; a start in the right basin on all
+    # samples is often not among the best unfitted ones (measured on the development tables).
+    sigma_screen = SIGMA * np.sqrt(sel.size / n)
+    ranked = np.argsort(np.asarray(energies), kind="stable")
+    screened = []
+    for form in forms:
+        mine = [int(i) for i in ranked if pairs[i][0] == form][:SCREEN_TOP]
+        for i in mine:
+            u, _ = lm(screen[form], starts[pairs[i][1]], np.zeros(d), np.ones(d), sigma_screen,
+                      SCREEN_ITERATIONS, STEP)
+            screened.append((energy_of(first[form](u), u, n / fit_idx.size), i, u))
+    screened.sort(key=lambda s: (s[0], s[1]))
     # The fit subset stands for all n samples: its likelihood term is scaled up to theirs.
     sigma_first = SIGMA * np.sqrt(fit_idx.size / n)
     stage = []
-    for i in order:
+    for _, i, u0 in screened[:TOP]:
         form, k = pairs[i]
-        u, _ = lm(first[form], starts[k], np.zeros(d), np.ones(d), sigma_first, FIRST_ITERATIONS, STEP)
+        u, _ = lm(first[form], u0, np.zeros(d), np.ones(d), sigma_first, FIRST_ITERATIONS, STEP)
         stage.append((energy_of(first[form](u), u, n / fit_idx.size), int(i), u))
     stage.sort(key=lambda s: (s[0], s[1]))
     final_idx = _spread(n, FINAL_POINTS)
