@@ -393,6 +393,8 @@ def merge(paths, out_path):
     rows = [r for run in runs for r in run["rows"]]
     env_names = runs[0]["protocol"]["envmaps"]
     out = dict(runs[0], rows=rows, summary=summarize(rows, env_names),
+               materials=[m for run in runs for m in run["materials"]],
+               done=sorted({r["material"] for r in rows}),
                command=" && ".join(run["command"] for run in runs),
                seconds=round(sum(run["seconds"] for run in runs), 1), merged_from=len(runs))
     if out_path:
