@@ -184,3 +184,59 @@ def test_stdin_sample_list_through_a_real_process(tmp_path):
                 text=True, timeout=120)
     assert bad.returncode == 1 and bad.stderr.count("\n") == 1 and "-: line 2, column g" in bad.stderr
     assert not (tmp_path / "t.brdfz").exists()
+
+
+@pytest.mark.parametrize("n,mean_cos", [pytest.param(400, True, marks=pytest.mark.slow), (100, False)],
+                         ids=["400-epfl-form", "100-merl-form"])
+def test_the_sparse_search_finds_a_latent_at_least_as_good_as_the_one_measured(n, mean_cos):
+    """Samples decoded from a known latent (a material of the prior, in either form the released
+    model has): the fit must reach an energy no higher than that latent's own, the basin a
+    search that screens too few starts loses once hundreds of samples make the energy rugged."""
+    from brdfz.brdf import Observations
+    from brdfz.formats.samples import angles_to_vectors
+    from brdfz.geometry import dirs_to_rusinkiewicz
+    from brdfz.plan import plan_rows
+    from brdfz.runtime.model import NPRuntime
+    from brdfz.runtime.sparse import fit_sparse_latent, latent_prior
+
+    rt = NPRuntime()
+    prior = latent_prior(rt)
+    u_true = np.array([1.2, -0.8, 0.5, 1.5, -1.0, 0.3, -0.6])  # |u| ~ 2.5: inside the prior, far from its mean
+    z = prior.z(u_true).astype(np.float32)
+    wi, wo = angles_to_vectors(*np.radians(plan_rows(n, rt)[1]).T)
+    th, td, pd = dirs_to_rusinkiewicz(wi, wo)
+    f = rt.decode_fr(z, th, td, pd, mean_cos_input=mean_cos)
+    fit = fit_sparse_latent(rt, Observations(th, td, pd, f, name="known", source_format="samples"))
+    assert fit.mean_cos == mean_cos
+    assert fit.energy <= 0.5 * float(u_true @ u_true) * 1.01  # the known latent's energy: its data term is 0
+    assert fit.rmse < 0.02  # the decoded samples themselves, to within 2%
+
+
+@pytest.mark.slow  # a full-data encode and a 400-sample fit: about 15 s
+def test_the_sparse_search_reaches_the_full_data_latent_on_a_real_file():
+    """400 planned directions of a real RGL measurement (one set aside for developing the sparse
+    encoder): the fit's energy must not exceed that of the file's full-data latent on the same
+    samples. A search that screened 64 samples and carried 6 starts on fell into the MERL form
+    here (through a CSV, 2.9x the energy and 17 dB worse: 2026-12-24-sparse-fit-search.json)."""
+    import brdfz
+    from brdfz.brdf import Observations
+    from brdfz.formats.rgl import RglBsdf
+    from brdfz.formats.samples import angles_to_vectors
+    from brdfz.geometry import dirs_to_rusinkiewicz, mean_cos
+    from brdfz.plan import plan_rows
+    from brdfz.runtime.model import NPRuntime
+    from brdfz.runtime.sparse import SIGMA, fit_sparse_latent, latent_prior, value_transform
+    from helpers import shared_path
+
+    path = shared_path("data", "rgl", "chm_light_blue_rgb.bsdf")
+    rt = NPRuntime()
+    wi, wo = angles_to_vectors(*np.radians(plan_rows(400, rt)[1]).T)
+    th, td, pd = dirs_to_rusinkiewicz(wi, wo)
+    f = np.clip(RglBsdf.from_file(path).eval_rusinkiewicz(th, td, pd), 0, None)
+    fit = fit_sparse_latent(rt, Observations(th, td, pd, f, name="chm", source_format="samples"))
+    z_full = brdfz.encode(path).raw.z.astype(np.float32)
+    decoded = rt.conventions.unmap_values(rt.decode_mapped(rt.features(th, td, pd), z_full))
+    r = value_transform(decoded / mean_cos(th, td, pd)[:, None]) - value_transform(f)
+    u = latent_prior(rt).u(z_full)
+    assert fit.mean_cos
+    assert fit.energy <= 0.5 * float(np.sum(r * r)) / SIGMA ** 2 + 0.5 * float(u @ u)
