@@ -400,7 +400,31 @@ def merge(paths, out_path):
     if out_path:
         with open(out_path, "w") as f:
             f.write(json.dumps(out, indent=1) + "\n")
+        with open(os.path.splitext(out_path)[0] + ".md", "w") as f:
+            f.write(markdown(out))
     print(json.dumps(out["summary"], indent=1))
+
+
+LABELS = {"planned-loo": "`brdfz plan` (learned without the material)", "planned": "`brdfz plan` (shipped)",
+          "random": "random directions", "nielsen-pca": "Nielsen et al. 2015 (PCA, its own bins; best k)"}
+
+
+def markdown(out) -> str:
+    """Mean PSNR (the three environments' mean) per set, method and count, as a Markdown table."""
+    counts = [str(c) for c in out["counts"]]
+    lines = [f"`{out['command']}`", "", f"Materials: {len(out['done'])}; {out['machine']['cpu']}.", ""]
+    for st, block in out["summary"].items():
+        full = block.get("full", {}).get("all")
+        n_mat = full["materials"] if full else "?"
+        lines += [f"**{st}** ({n_mat} materials; the full-data latent entry: "
+                  f"{full['mean']:.2f} dB)" if full else f"**{st}**", "",
+                  "| directions | " + " | ".join(counts) + " |", "|---|" + "---:|" * len(counts)]
+        for key in ("planned-loo", "planned", "random", "nielsen-pca"):
+            if key in block:
+                lines.append(f"| {LABELS[key]} | " + " | ".join(
+                    f"{block[key][c]['mean']:.2f}" if c in block[key] else "" for c in counts) + " |")
+        lines.append("")
+    return "\n".join(lines)
 
 
 def summarize(rows, env_names):

@@ -5,8 +5,8 @@
 
 The CSVs are what a user would write after measuring ``brdfz plan N``: the plan's directions with
 f_r evaluated there on real materials (NBRDF tables and RGL files from ``../shared``; the demo's
-RGL file when those are missing). Each run is ``python -m brdfz encode -f x.csv -o x.brdfz`` in
-a new process, so the time includes Python's start, the imports and the model's load, as a user
+RGL file when those are missing). Each run is ``brdfz encode -q -f x.csv -o x.brdfz`` (the
+installed command) in a new process, so the time includes Python's start, the imports and the model's load, as a user
 sees it. Runs of the materials alternate, so a change of the machine's speed spreads over all.
 """
 
@@ -16,6 +16,7 @@ import argparse
 import datetime
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -72,12 +73,15 @@ def main():
         files[name] = os.path.join(tmp, f"{name}.csv")
         with open(files[name], "wb") as f:
             f.write(measured_csv(rows, sampler))
+    command = shutil.which("brdfz")
+    if command is None:
+        sys.exit("needs the brdfz command on PATH (pip install -e .)")
     times = {name: [] for name in files}
     load = [os.getloadavg()[0]]
     for rep in range(args.repeats):
         for name, path in files.items():
             t = time.perf_counter()
-            r = subprocess.run([sys.executable, "-m", "brdfz", "encode", "-q", "-f", path, "-o", path[:-4] + ".brdfz"],
+            r = subprocess.run([command, "encode", "-q", "-f", path, "-o", path[:-4] + ".brdfz"],
                                capture_output=True, text=True)
             dt = time.perf_counter() - t
             if r.returncode != 0:
